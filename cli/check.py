@@ -1,0 +1,9 @@
+"""`chipload check` (placeholder until its issue lands)."""
+import click
+
+
+@click.command("check", context_settings={"ignore_unknown_options": True})
+@click.argument("args", nargs=-1, type=click.UNPROCESSED)
+def command(args):
+    """Not built yet."""
+    raise click.ClickException("'chipload check' is not built yet")

@@ -1,0 +1,104 @@
+"""Shared click parameter types and output helpers for the command modules.
+
+Kept light: imports click and the standard library only, plus ``cam`` on demand.
+"""
+from __future__ import annotations
+
+import json
+import re
+import sys
+
+import click
+
+#: unit suffix -> millimetres per unit
+_UNITS = {"": 1.0, "mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, '"': 25.4, "inch": 25.4,
+          "thou": 0.0254, "mil": 0.0254}
+_LENGTH_RE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([a-zA-Z\"]*)\s*$")
+
+
+def parse_length(text: str | float) -> float:
+    """A length in mm from ``'3'``, ``'3mm'``, ``'0.125in'``, ``'2cm'`` (mm when no unit)."""
+    if isinstance(text, (int, float)):
+        return float(text)
+    m = _LENGTH_RE.match(str(text))
+    if not m or m.group(2).lower() not in _UNITS:
+        raise ValueError(f"{text!r} is not a length (examples: 3, 3mm, 0.125in, 2cm)")
+    return float(m.group(1)) * _UNITS[m.group(2).lower()]
+
+
+class Length(click.ParamType):
+    """A length option: a number in mm, or a number with a unit (mm, cm, m, in)."""
+
+    name = "MM"
+
+    def __init__(self, *, positive: bool = False, nonnegative: bool = False):
+        self.positive = positive
+        self.nonnegative = nonnegative
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float):
+            v = value
+        else:
+            try:
+                v = parse_length(value)
+            except ValueError as e:
+                self.fail(str(e), param, ctx)
+        if self.positive and not v > 0:
+            self.fail(f"must be positive, got {value}", param, ctx)
+        if self.nonnegative and v < 0:
+            self.fail(f"must not be negative, got {value}", param, ctx)
+        return v
+
+
+class CutterParam(click.ParamType):
+    """``flat:6``, ``ball:6``, ``bull:6:1``, ``vee:6:90``."""
+
+    name = "TOOL"
+
+    def convert(self, value, param, ctx):
+        from cam.cutters import Cutter, parse_cutter
+        from cam.errors import CutterError
+
+        if isinstance(value, Cutter):
+            return value
+        try:
+            return parse_cutter(value)
+        except CutterError as e:
+            self.fail(str(e), param, ctx)
+
+
+LENGTH = Length()
+POSITIVE_LENGTH = Length(positive=True)
+CUTTER = CutterParam()
+
+
+def emit_json(obj) -> None:
+    """Print exactly one JSON object on stdout (numpy values converted)."""
+    click.echo(json.dumps(to_jsonable(obj), indent=2, allow_nan=False))
+
+
+def to_jsonable(obj):
+    """Convert numpy scalars/arrays, tuples and non-finite floats into JSON-safe values."""
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover - numpy is a core dependency
+        np = None
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if np is not None:
+        if isinstance(obj, np.ndarray):
+            return to_jsonable(obj.tolist())
+        if isinstance(obj, np.generic):
+            return to_jsonable(obj.item())
+    if isinstance(obj, float) and (obj != obj or obj in (float("inf"), float("-inf"))):
+        return None
+    return obj
+
+
+def progress_enabled(ctx: click.Context | None = None) -> bool:
+    """Progress bars only on an interactive stderr and when not ``--quiet``."""
+    ctx = ctx or click.get_current_context(silent=True)
+    quiet = bool(ctx and ctx.find_root().obj and ctx.find_root().obj.get("quiet"))
+    return not quiet and sys.stderr.isatty()

@@ -1,0 +1,25 @@
+"""Test-wide settings: strict kernel self-checks on; paths to the shared corpus."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("CHIPLOAD_STRICT", "1")
+
+from cam import tolerances  # noqa: E402
+
+tolerances.set_strict(True)
+
+ROOT = Path(__file__).resolve().parents[1]
+#: ../shared/corpus beside the checkout (CI lays shared/ beside the clone)
+CORPUS = Path(os.environ.get("CHIPLOAD_CORPUS", ROOT.parent / "shared" / "corpus"))
+EXAMPLES = ROOT / "examples"
+
+
+@pytest.fixture(scope="session")
+def corpus() -> Path:
+    if not CORPUS.is_dir():
+        pytest.fail(f"shared corpus not found at {CORPUS} (set CHIPLOAD_CORPUS)")
+    return CORPUS
