@@ -1,0 +1,440 @@
+"""Planar offsets of line/arc contours with local and global self-intersections trimmed.
+
+Sign convention
+---------------
+* **Closed contours**: ``distance > 0`` grows the enclosed area (outward), ``distance < 0``
+  shrinks it (inward), whatever the contour's orientation.
+* **Open contours**: ``distance > 0`` is the left side of the direction of travel,
+  ``distance < 0`` the right side.
+* **Regions** (:func:`offset_many`: an outer boundary plus islands): ``distance > 0`` grows the
+  material region (outer boundary outward, islands shrink), ``distance < 0`` shrinks it.
+
+Method (CavalierContours / Elber-Kim style trimming): every segment is offset on its own (lines
+shift, arcs change radius, an arc whose radius would pass through zero collapses to a chord);
+consecutive offsets are joined by round-join arcs about the shared vertex — at convex vertices
+these are the true offset, at concave vertices they form small loops. The raw offset is cut
+at all its self-intersections (compiled grid search); each slice is kept only when its
+distance to the base curve equals ``|distance|`` within ``tol`` — that single test removes
+local loops (where ``1 - kappa * d`` changes sign) and global ones (where the raw offset comes
+closer than ``|d|`` to another part of the base). The kept slices are stitched at shared end
+points into pieces. Lines stay lines and arcs stay arcs, so line/arc input gives an exact
+line/arc result.
+
+An empty result is an answer (e.g. shrinking a circle of radius 10 by 10.5), not an error.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from cam import tolerances
+from cam.contour import Contour
+from cam.errors import InvalidInput, OffsetError
+from cam.seg2d import Segments, all_intersections, distance_to_segments, segments_of
+
+__all__ = ["offset", "offset_many", "distance_to_contours", "raw_offset", "orient_region"]
+
+log = logging.getLogger(__name__)
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def _clean(contour: Contour, eps: float) -> Contour | None:
+    """Drop zero-length segments; None when nothing with a length is left."""
+    v, b = contour.vertices, contour.bulges
+    if len(v) == 0:
+        return None
+    keep = [0]
+    for i in range(1, len(v)):
+        if np.hypot(*(v[i] - v[keep[-1]])) > eps:
+            keep.append(i)
+    kv = v[keep]
+    kb = b[keep].copy()
+    # the bulge of a kept vertex belongs to the segment that starts there; when later duplicate
+    # vertices were removed, the last duplicate's bulge describes the real segment
+    for n, i in enumerate(keep):
+        j = i
+        while j + 1 < len(v) and np.hypot(*(v[j + 1] - v[i])) <= eps:
+            j += 1
+        kb[n] = b[j]
+    closed = contour.closed
+    if closed and len(kv) > 1 and np.hypot(*(kv[-1] - kv[0])) <= eps:
+        kv, kb = kv[:-1], kb[:-1]  # the closing segment had no length
+    if closed and len(kv) == 1:
+        return None
+    if not closed and len(kv) < 2:
+        return None
+    if closed and len(kv) == 2 and np.all(kb == 0):
+        return None  # a closed contour of two straight segments encloses nothing
+    return Contour(kv, kb, closed)
+
+
+def _tangents(segs: Segments):
+    """Unit tangents at the start (S, 2) and end (S, 2) of every segment."""
+    dx, dy = segs.x1 - segs.x0, segs.y1 - segs.y0
+    ln = np.hypot(dx, dy)
+    ln[ln == 0] = 1.0
+    lt = np.stack([dx / ln, dy / ln], axis=1)
+    s = np.sign(segs.sw)
+    a1 = segs.a0 + segs.sw
+    ts = np.stack([-np.sin(segs.a0) * s, np.cos(segs.a0) * s], axis=1)
+    te = np.stack([-np.sin(a1) * s, np.cos(a1) * s], axis=1)
+    arc = segs.arc[:, None]
+    return np.where(arc, ts, lt), np.where(arc, te, lt)
+
+
+def raw_offset(contour: Contour, left: float, *, eps: float = 1e-12):
+    """Untrimmed offset of one contour by ``left`` (mm, to the left of travel), with joins.
+
+    Returns
+    -------
+    p0, p1 : (R, 2) float64
+        Start and end of each raw segment.
+    bulge : (R,) float64
+    """
+    segs, _ = segments_of([contour])
+    n = len(segs)
+    ts, te = _tangents(segs)
+    ns = np.stack([-ts[:, 1], ts[:, 0]], axis=1)
+    ne = np.stack([-te[:, 1], te[:, 0]], axis=1)
+    p0 = np.stack([segs.x0, segs.y0], axis=1)
+    p1 = np.stack([segs.x1, segs.y1], axis=1)
+    q0 = p0 + left * ns
+    q1 = p1 + left * ne
+    # an arc's offset keeps its sweep; one whose radius passes zero collapses to a chord (the
+    # trimming removes it, but it keeps the raw offset connected)
+    newr = segs.r - left * np.sign(segs.sw)
+    bul = np.where(segs.arc & (newr > eps), contour.bulges[:n], 0.0)
+    out0, out1, outb = [], [], []
+    nj = n if contour.closed else n - 1
+    for i in range(n):
+        if np.hypot(*(q1[i] - q0[i])) > eps or bul[i] != 0:
+            out0.append(q0[i])
+            out1.append(q1[i])
+            outb.append(bul[i])
+        if i < nj:
+            k = (i + 1) % n
+            e, b = q1[i], q0[k]
+            turn = math.atan2(te[i, 0] * ts[k, 1] - te[i, 1] * ts[k, 0],
+                              te[i, 0] * ts[k, 0] + te[i, 1] * ts[k, 1])
+            if np.hypot(*(e - b)) <= eps:
+                continue
+            if abs(abs(turn) - math.pi) < 1e-12:
+                turn = -math.pi * math.copysign(1.0, left)  # a cusp: go round the outside
+            if abs(turn) < 1e-15:
+                out0.append(e)
+                out1.append(b)
+                outb.append(0.0)
+            else:
+                out0.append(e)
+                out1.append(b)
+                outb.append(math.tan(turn / 4.0))
+    if not out0:
+        z = np.zeros((0, 2))
+        return z, z, np.zeros(0)
+    return np.array(out0), np.array(out1), np.array(outb)
+
+
+def distance_to_contours(points, contours: Sequence[Contour], *, reach: float | None = None) -> np.ndarray:
+    """Exact distance (K,) from points (K, 2) to the nearest of the contours' segments (mm).
+
+    ``reach``: distances beyond it come back as ``inf`` (faster). Used by the trimming and by
+    tests to check the distance invariant.
+    """
+    segs, _ = segments_of(list(contours))
+    return distance_to_segments(np.asarray(points, float).reshape(-1, 2), segs, reach=reach)
+
+
+def _point_in(contour_pts: np.ndarray, p: np.ndarray) -> bool:
+    """Even-odd point in polygon test on a densely sampled contour."""
+    x, y = contour_pts[:, 0], contour_pts[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cond = (y > p[1]) != (yn > p[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = x + (p[1] - y) * (xn - x) / (yn - y)
+    return bool(np.count_nonzero(cond & (p[0] < xi)) % 2)
+
+
+def orient_region(contours: Sequence[Contour]) -> list[Contour]:
+    """Orient closed contours by nesting depth: even depth counter-clockwise, odd clockwise."""
+    cs = [c for c in contours]
+    samples = [c.sample(max(1e-3, 1e-4 * float(np.ptp(c.vertices, axis=0).max() or 1.0))) for c in cs]
+    out = []
+    for k, c in enumerate(cs):
+        probe = c.vertices[0]
+        depth = sum(1 for m, s in enumerate(samples)
+                    if m != k and abs(cs[m].signed_area) > abs(c.signed_area) and _point_in(s, probe))
+        want_ccw = depth % 2 == 0
+        out.append(c if c.is_ccw == want_ccw else c.reversed())
+    return out
+
+
+# ----------------------------------------------------------------------------- trimming
+
+def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base: Sequence[Contour],
+                     dist: float, *, tol: float, closed: bool, scale: float) -> list[Contour]:
+    p0 = np.vstack([r[0] for r in raw if len(r[0])]) if any(len(r[0]) for r in raw) else np.zeros((0, 2))
+    if len(p0) == 0:
+        return []
+    p1 = np.vstack([r[1] for r in raw if len(r[0])])
+    bu = np.concatenate([r[2] for r in raw if len(r[0])])
+    segs = Segments.from_bulges(p0, p1, bu)
+    eps = max(1e-10 * scale, 1e-12)
+    ii, jj, hits = all_intersections(segs, eps=eps)
+
+    # split lists per raw segment: fraction and the shared point (so both sides agree exactly)
+    n = len(segs)
+    fr = [[(0.0, p0[k]), (1.0, p1[k])] for k in range(n)]
+    for a, b, h in zip(ii.tolist(), jj.tolist(), hits):
+        pt = h[2:4].copy()
+        fr[a].append((float(h[0]), pt))
+        fr[b].append((float(h[1]), pt))
+    starts, ends, owner, fa, fb = [], [], [], [], []
+    for k in range(n):
+        lst = sorted(fr[k], key=lambda t: t[0])
+        prev_f, prev_p = lst[0]
+        for f, p in lst[1:]:
+            if f - prev_f <= 0.0 or np.hypot(*(p - prev_p)) <= eps:
+                continue
+            starts.append(prev_p)
+            ends.append(p)
+            owner.append(k)
+            fa.append(prev_f)
+            fb.append(f)
+            prev_f, prev_p = f, p
+        # the last slice must end on the segment's true end point
+        if starts and owner[-1] == k:
+            ends[-1] = p1[k]
+            fb[-1] = 1.0
+    if not starts:
+        return []
+    starts = np.array(starts)
+    ends = np.array(ends)
+    owner = np.array(owner)
+    fa = np.array(fa)
+    fb = np.array(fb)
+
+    # validity: the distance of each slice to the base must be |d| (checked at 3 interior points)
+    ad = abs(dist)
+    probes = np.concatenate([segs.point_at(owner, fa + (fb - fa) * t) for t in (0.5, 0.25, 0.75)])
+    dmin = distance_to_contours(probes, base, reach=ad + 10 * tol + eps).reshape(3, -1)
+    ok = np.all(dmin >= ad - tol, axis=0) & np.all(dmin <= ad + tol, axis=0)
+    if not np.any(ok):
+        return []
+    starts, ends, owner, fa, fb = starts[ok], ends[ok], owner[ok], fa[ok], fb[ok]
+    sweeps = np.where(segs.arc[owner], segs.sw[owner] * (fb - fa), 0.0)
+
+    # stitch: cluster end points within a small tolerance, then walk edges node to node
+    from scipy.spatial import cKDTree
+
+    pts = np.vstack([starts, ends])
+    join = max(1e3 * eps, 1e-9)
+    tree = cKDTree(pts)
+    pairs = tree.query_pairs(join, output_type="ndarray")
+    parent = np.arange(len(pts))
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b in pairs:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    node = np.array([find(x) for x in range(len(pts))])
+    m = len(starts)
+    ns, ne = node[:m], node[m:]
+    out_edges: dict[int, list[int]] = {}
+    indeg: dict[int, int] = {}
+    for e in range(m):
+        out_edges.setdefault(int(ns[e]), []).append(e)
+        indeg[int(ne[e])] = indeg.get(int(ne[e]), 0) + 1
+    used = np.zeros(m, dtype=bool)
+
+    def walk(e0):
+        chain = [e0]
+        used[e0] = True
+        while True:
+            cur = chain[-1]
+            if closed and ne[cur] == ns[e0]:
+                return chain, True
+            cand = [e for e in out_edges.get(int(ne[cur]), []) if not used[e]]
+            if not cand:
+                return chain, (ne[cur] == ns[e0])
+            # prefer the slice that continues the same raw segment, then the next raw segment
+            cand.sort(key=lambda e: (owner[e] - owner[cur]) % n)
+            nxt = cand[0]
+            used[nxt] = True
+            chain.append(nxt)
+
+    pieces: list[Contour] = []
+    order = list(range(m))
+    if not closed:
+        # open chains start where nothing comes in
+        order.sort(key=lambda e: indeg.get(int(ns[e]), 0) > 0)
+    for e0 in order:
+        if used[e0]:
+            continue
+        chain, is_loop = walk(e0)
+        if closed and not is_loop:
+            log.debug("dropping an unclosed chain of %d slices", len(chain))
+            continue
+        pieces.append(_assemble(chain, starts, ends, owner, fa, fb, sweeps, closed=closed and is_loop))
+    return [p for p in pieces if p is not None]
+
+
+def _assemble(chain, starts, ends, owner, fa, fb, sweeps, *, closed: bool):
+    """A contour from a chain of slices, rejoining neighbouring slices of one raw segment."""
+    groups: list[list[int]] = []
+    for e in chain:
+        if groups and owner[groups[-1][-1]] == owner[e] and abs(fb[groups[-1][-1]] - fa[e]) < 1e-12:
+            groups[-1].append(e)
+        else:
+            groups.append([e])
+    if closed and len(groups) > 1:
+        last, first = groups[-1][-1], groups[0][0]
+        if owner[last] == owner[first] and abs(fb[last] - fa[first]) < 1e-12:
+            groups[0] = groups.pop() + groups[0]
+    verts = np.array([starts[g[0]] for g in groups])
+    bul = np.array([math.tan(sum(sweeps[e] for e in g) / 4.0) for g in groups])
+    if not closed:
+        verts = np.vstack([verts, ends[chain[-1]][None]])
+        bul = np.concatenate([bul, [0.0]])
+    if len(verts) < 2:
+        return None
+    return Contour(verts, bul, closed)
+
+
+def _check_tol(tol: float) -> float:
+    tol = float(tol)
+    if not (tol > 0 and math.isfinite(tol)):
+        raise InvalidInput(f"offset tolerance must be a positive number, got {tol}")
+    return tol
+
+
+def _scale_of(contours: Iterable[Contour], d: float) -> float:
+    m = 0.0
+    for c in contours:
+        if len(c.vertices):
+            m = max(m, float(np.abs(c.vertices).max()), float(np.ptp(c.vertices, axis=0).max()))
+    return max(m + abs(d), 1e-6)
+
+
+def _strict_check(pieces: list[Contour], base: Sequence[Contour], d: float, tol: float) -> None:
+    if not tolerances.STRICT or not pieces:
+        return
+    pts = np.vstack([p.sample(max(abs(d) * 1e-3, 1e-6)) for p in pieces])
+    dist = distance_to_contours(pts, base, reach=abs(d) + 1.0 + 10 * tol)
+    bad = np.abs(dist - abs(d)) > max(tol, 1e-7 * _scale_of(base, d))
+    if np.any(bad):
+        raise OffsetError(f"strict check: {int(bad.sum())} offset samples are not at |d|={abs(d)} "
+                          f"from the base (worst {float(np.max(np.abs(dist - abs(d)))):.3g})")
+
+
+# ----------------------------------------------------------------------------- public API
+
+def offset(contour: Contour, distance: float, *, tol: float = tolerances.OFFSET_SPLINE) -> list[Contour]:
+    """Trimmed offset of one line/arc contour.
+
+    Parameters
+    ----------
+    contour : Contour
+        Closed or open polyline with bulge arcs (mm). Zero-length segments are ignored.
+    distance : float
+        Offset distance (mm). Closed: positive = outward (area grows), negative = inward,
+        independent of orientation. Open: positive = left of the direction of travel.
+    tol : float, keyword-only
+        Classification tolerance (mm): a raw offset slice is kept when its distance to the
+        base is within ``tol`` of ``|distance|``. Line/arc output is exact regardless.
+
+    Returns
+    -------
+    list of Contour
+        The pieces, possibly several or none. Closed input gives closed pieces oriented like
+        the input; holes enclosed by a grown concave contour come with the opposite
+        orientation. Open input gives open pieces in the direction of the input.
+
+    Raises
+    ------
+    InvalidInput
+        Non-finite distance or non-positive tolerance.
+    """
+    tol = _check_tol(tol)
+    d = float(distance)
+    if not math.isfinite(d):
+        raise InvalidInput(f"offset distance must be finite, got {distance}")
+    if not isinstance(contour, Contour):
+        raise InvalidInput(f"offset expects a Contour, got {type(contour).__name__}")
+    scale = _scale_of([contour], d)
+    c = _clean(contour, 1e-12 * scale)
+    if c is None:
+        return []
+    if d == 0.0:
+        return [c]
+    if not c.closed:
+        raw = [raw_offset(c, d)]
+        pieces = _trim_and_stitch(raw, [c], d, tol=tol, closed=False, scale=scale)
+        _strict_check(pieces, [c], d, tol)
+        return pieces
+    flip = not c.is_ccw
+    cc = c.reversed() if flip else c
+    pieces = offset_many([cc], d, tol=tol, _oriented=True)
+    return [p.reversed() for p in pieces] if flip else pieces
+
+
+def offset_many(contours: Sequence[Contour], distance: float, *, tol: float = tolerances.OFFSET_SPLINE,
+                _oriented: bool = False) -> list[Contour]:
+    """Trimmed offset of a region bounded by several closed contours (outer boundaries + islands).
+
+    Parameters
+    ----------
+    contours : sequence of Contour
+        Closed contours of one or more regions. Orientation is normalised from the nesting:
+        outermost counter-clockwise, islands clockwise, islands of islands counter-clockwise...
+    distance : float
+        Positive grows the material region (boundaries move outward, islands shrink), negative
+        shrinks it (for a pocket: the cutter-centre boundary of a tool of radius ``-distance``).
+    tol : float, keyword-only
+        Classification tolerance (mm), see :func:`offset`.
+
+    Returns
+    -------
+    list of Contour
+        Closed boundaries of the offset region: counter-clockwise outer boundaries and clockwise
+        holes. Islands that collide with the outer boundary merge into it; a region may split
+        into several, or vanish (empty list).
+    """
+    tol = _check_tol(tol)
+    d = float(distance)
+    if not math.isfinite(d):
+        raise InvalidInput(f"offset distance must be finite, got {distance}")
+    cs = []
+    for c in contours:
+        if not isinstance(c, Contour):
+            raise InvalidInput(f"offset_many expects Contours, got {type(c).__name__}")
+        if not c.closed:
+            raise InvalidInput("offset_many takes closed contours only (use offset for open ones)")
+    scale = _scale_of(contours, d)
+    for c in contours:
+        cc = _clean(c, 1e-12 * scale)
+        if cc is not None and abs(cc.signed_area) > 0:
+            cs.append(cc)
+    if not cs:
+        return []
+    if not _oriented:
+        cs = orient_region(cs)
+    if d == 0.0:
+        return cs
+    # a counter-clockwise boundary grows when offset to its right
+    raw = [raw_offset(c, -d) for c in cs]
+    pieces = _trim_and_stitch(raw, cs, d, tol=tol, closed=True, scale=scale)
+    # a stitched loop whose orientation flipped is an inverted fragment, not a boundary; it cannot
+    # pass the distance test, but tiny numerical leftovers are dropped here
+    pieces = [p for p in pieces if abs(p.signed_area) > 1e-18 * scale * scale or p.length > 1e-9 * scale]
+    _strict_check(pieces, cs, d, tol)
+    return pieces

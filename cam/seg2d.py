@@ -1,0 +1,544 @@
+"""Vectorised and compiled primitives on planar line/arc segments (used by offsets and DXF).
+
+A segment table is a set of parallel arrays, one row per segment:
+
+``x0, y0, x1, y1``
+    start and end points (mm);
+``arc``
+    ``True`` for circular arcs;
+``cx, cy, r``
+    centre and radius of arcs (mm, unused for lines);
+``a0, sw``
+    start angle and signed sweep of arcs (rad, positive = counter-clockwise).
+
+Parameters along a segment are fractions ``f`` in ``[0, 1]`` (of the length for lines, of
+the sweep for arcs). The hot loops (all-pairs intersections, nearest distance to a set of
+segments) run in numba over a uniform grid so that they stay near-linear in the number of
+segments.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from cam.contour import Contour, arc_centres
+
+__all__ = ["Segments", "segments_of", "distance_to_segments", "self_intersections"]
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Segments:
+    """A table of line/arc segments (see the module docstring for the columns)."""
+
+    x0: np.ndarray
+    y0: np.ndarray
+    x1: np.ndarray
+    y1: np.ndarray
+    arc: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    r: np.ndarray
+    a0: np.ndarray
+    sw: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.x0)
+
+    @classmethod
+    def from_bulges(cls, p0: np.ndarray, p1: np.ndarray, bulge: np.ndarray) -> "Segments":
+        """Build the table from start points (S, 2), end points (S, 2) and bulges (S,)."""
+        p0 = np.ascontiguousarray(p0, dtype=np.float64).reshape(-1, 2)
+        p1 = np.ascontiguousarray(p1, dtype=np.float64).reshape(-1, 2)
+        b = np.ascontiguousarray(bulge, dtype=np.float64).reshape(-1)
+        arc = b != 0
+        c, r, sw = arc_centres(p0, p1, b)
+        c = np.where(arc[:, None], c, 0.0)
+        r = np.where(arc, r, 0.0)
+        a0 = np.where(arc, np.arctan2(p0[:, 1] - c[:, 1], p0[:, 0] - c[:, 0]), 0.0)
+        return cls(p0[:, 0].copy(), p0[:, 1].copy(), p1[:, 0].copy(), p1[:, 1].copy(), arc,
+                   np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), r, a0,
+                   np.where(arc, sw, 0.0))
+
+    @property
+    def bulges(self) -> np.ndarray:
+        return np.where(self.arc, np.tan(self.sw / 4.0), 0.0)
+
+    def lengths(self) -> np.ndarray:
+        return np.where(self.arc, np.abs(self.sw) * self.r,
+                        np.hypot(self.x1 - self.x0, self.y1 - self.y0))
+
+    def point_at(self, idx: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Points (K, 2) at fractions ``f`` (K,) of segments ``idx`` (K,)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        f = np.asarray(f, dtype=np.float64)
+        a = self.a0[idx] + f * self.sw[idx]
+        arc = self.arc[idx]
+        x = np.where(arc, self.cx[idx] + self.r[idx] * np.cos(a),
+                     self.x0[idx] + f * (self.x1[idx] - self.x0[idx]))
+        y = np.where(arc, self.cy[idx] + self.r[idx] * np.sin(a),
+                     self.y0[idx] + f * (self.y1[idx] - self.y0[idx]))
+        return np.stack([x, y], axis=1)
+
+    def bboxes(self) -> np.ndarray:
+        """Exact ``(S, 4)`` boxes ``[xmin, ymin, xmax, ymax]`` (arcs include their extreme points)."""
+        xmin = np.minimum(self.x0, self.x1)
+        xmax = np.maximum(self.x0, self.x1)
+        ymin = np.minimum(self.y0, self.y1)
+        ymax = np.maximum(self.y0, self.y1)
+        if np.any(self.arc):
+            for k, ang in enumerate((0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)):
+                inside = self.arc & _angle_in_sweep(ang, self.a0, self.sw)
+                if k == 0:
+                    xmax = np.where(inside, self.cx + self.r, xmax)
+                elif k == 1:
+                    ymax = np.where(inside, self.cy + self.r, ymax)
+                elif k == 2:
+                    xmin = np.where(inside, self.cx - self.r, xmin)
+                else:
+                    ymin = np.where(inside, self.cy - self.r, ymin)
+        return np.stack([xmin, ymin, xmax, ymax], axis=1)
+
+    def columns(self):
+        return (self.x0, self.y0, self.x1, self.y1, self.arc, self.cx, self.cy, self.r,
+                self.a0, self.sw)
+
+
+def _angle_in_sweep(ang, a0, sw):
+    """Whether angle ``ang`` lies on the arcs starting at ``a0`` with signed sweep ``sw``."""
+    delta = np.where(sw >= 0, ang - a0, a0 - ang) % TWO_PI
+    return delta <= np.abs(sw)
+
+
+def segments_of(contours) -> tuple[Segments, np.ndarray]:
+    """Segment table of several contours and the contour index (S,) of each segment."""
+    p0s, p1s, bs, owner = [], [], [], []
+    for k, c in enumerate(contours):
+        p0, p1, b = c.segments()
+        p0s.append(p0)
+        p1s.append(p1)
+        bs.append(b)
+        owner.append(np.full(len(b), k, dtype=np.int64))
+    if not p0s:
+        z = np.zeros((0, 2))
+        return Segments.from_bulges(z, z, np.zeros(0)), np.zeros(0, dtype=np.int64)
+    return (Segments.from_bulges(np.vstack(p0s), np.vstack(p1s), np.concatenate(bs)),
+            np.concatenate(owner))
+
+
+# ----------------------------------------------------------------------------- compiled core
+
+@njit(cache=True)
+def _frac_on_arc(px, py, cx, cy, a0, sw, eps_ang):
+    """Fraction of the sweep at which the direction to (px, py) lies, or -1 when off the arc."""
+    ang = math.atan2(py - cy, px - cx)
+    if sw >= 0:
+        delta = (ang - a0) % TWO_PI
+    else:
+        delta = (a0 - ang) % TWO_PI
+    asw = abs(sw)
+    if delta > asw + eps_ang:
+        if delta > TWO_PI - eps_ang:
+            delta -= TWO_PI  # just before the start
+        else:
+            return -1.0
+    f = delta / asw
+    if f < 0.0:
+        f = 0.0
+    elif f > 1.0:
+        f = 1.0
+    return f
+
+
+@njit(cache=True)
+def _point_seg_dist(px, py, x0, y0, x1, y1, arc, cx, cy, r, a0, sw):
+    if arc:
+        f = _frac_on_arc(px, py, cx, cy, a0, sw, 0.0)
+        if f >= 0.0:
+            return abs(math.hypot(px - cx, py - cy) - r)
+        d0 = math.hypot(px - x0, py - y0)
+        d1 = math.hypot(px - x1, py - y1)
+        return d0 if d0 < d1 else d1
+    dx = x1 - x0
+    dy = y1 - y0
+    ll = dx * dx + dy * dy
+    t = 0.0
+    if ll > 0.0:
+        t = ((px - x0) * dx + (py - y0) * dy) / ll
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+    return math.hypot(px - (x0 + t * dx), py - (y0 + t * dy))
+
+
+@njit(cache=True)
+def _build_grid(bb, gx0, gy0, h, nx, ny):
+    """CSR lists of the segments overlapping each grid cell."""
+    n = bb.shape[0]
+    counts = np.zeros(nx * ny + 1, dtype=np.int64)
+    for i in range(n):
+        ix0 = min(max(int((bb[i, 0] - gx0) / h), 0), nx - 1)
+        ix1 = min(max(int((bb[i, 2] - gx0) / h), 0), nx - 1)
+        iy0 = min(max(int((bb[i, 1] - gy0) / h), 0), ny - 1)
+        iy1 = min(max(int((bb[i, 3] - gy0) / h), 0), ny - 1)
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                counts[ix * ny + iy + 1] += 1
+    for k in range(1, nx * ny + 1):
+        counts[k] += counts[k - 1]
+    fill = counts[:-1].copy()
+    items = np.empty(counts[-1], dtype=np.int64)
+    for i in range(n):
+        ix0 = min(max(int((bb[i, 0] - gx0) / h), 0), nx - 1)
+        ix1 = min(max(int((bb[i, 2] - gx0) / h), 0), nx - 1)
+        iy0 = min(max(int((bb[i, 1] - gy0) / h), 0), ny - 1)
+        iy1 = min(max(int((bb[i, 3] - gy0) / h), 0), ny - 1)
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                c = ix * ny + iy
+                items[fill[c]] = i
+                fill[c] += 1
+    return counts, items
+
+
+def _grid_params(bb: np.ndarray, min_cell: float):
+    gx0, gy0 = float(bb[:, 0].min()), float(bb[:, 1].min())
+    w = max(float(bb[:, 2].max()) - gx0, 1e-12)
+    hgt = max(float(bb[:, 3].max()) - gy0, 1e-12)
+    n = len(bb)
+    sizes = np.maximum(bb[:, 2] - bb[:, 0], bb[:, 3] - bb[:, 1])
+    h = max(float(np.median(sizes)) * 2.0 if n else 1.0, math.sqrt(w * hgt / max(n, 1)), min_cell,
+            max(w, hgt) / 2048.0, 1e-9)
+    nx = int(w / h) + 1
+    ny = int(hgt / h) + 1
+    return gx0, gy0, h, nx, ny
+
+
+@njit(cache=True)
+def _min_dist_grid(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb,
+                   counts, items, gx0, gy0, h, nx, ny, skip_owner, owner, qowner):
+    """Nearest distance from each query point to the segments (``inf`` beyond ``reach``)."""
+    m = qx.shape[0]
+    out = np.full(m, np.inf)
+    for q in range(m):
+        px = qx[q]
+        py = qy[q]
+        ix0 = min(max(int((px - reach - gx0) / h), 0), nx - 1)
+        ix1 = min(max(int((px + reach - gx0) / h), 0), nx - 1)
+        iy0 = min(max(int((py - reach - gy0) / h), 0), ny - 1)
+        iy1 = min(max(int((py + reach - gy0) / h), 0), ny - 1)
+        best = np.inf
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                c = ix * ny + iy
+                for k in range(counts[c], counts[c + 1]):
+                    i = items[k]
+                    if skip_owner and owner[i] == qowner[q]:
+                        continue
+                    # box distance first: most candidates are rejected without trigonometry
+                    bx = max(bb[i, 0] - px, 0.0, px - bb[i, 2])
+                    by = max(bb[i, 1] - py, 0.0, py - bb[i, 3])
+                    if bx * bx + by * by >= best * best:
+                        continue
+                    d = _point_seg_dist(px, py, x0[i], y0[i], x1[i], y1[i], arc[i], cx[i], cy[i],
+                                        r[i], a0[i], sw[i])
+                    if d < best:
+                        best = d
+        out[q] = best if best <= reach else np.inf
+    return out
+
+
+def distance_to_segments(points: np.ndarray, segs: Segments, *, reach: float | None = None) -> np.ndarray:
+    """Distance (K,) from each point (K, 2) to the nearest segment of ``segs`` (mm).
+
+    Parameters
+    ----------
+    points : (K, 2) float64
+    segs : Segments
+    reach : float, optional
+        Distances above ``reach`` are reported as ``inf`` (much faster for small reaches).
+        Default: unbounded.
+    """
+    pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(segs) == 0:
+        return np.full(len(pts), np.inf)
+    bb = segs.bboxes()
+    if reach is None:
+        allbb = np.vstack([bb[:, :2], bb[:, 2:], pts]) if len(pts) else bb[:, :2]
+        reach = float(np.hypot(*(allbb.max(axis=0) - allbb.min(axis=0)))) + 1.0
+    gx0, gy0, h, nx, ny = _grid_params(bb, reach / 2.0)
+    counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
+    dummy = np.zeros(1, dtype=np.int64)
+    return _min_dist_grid(pts[:, 0].copy(), pts[:, 1].copy(), float(reach), *segs.columns(), bb,
+                          counts, items, gx0, gy0, h, nx, ny, False, dummy, dummy)
+
+
+@njit(cache=True)
+def _line_line(ax0, ay0, ax1, ay1, bx0, by0, bx1, by1, eps, out):
+    """Intersections of two lines: writes (fa, fb, x, y) rows into ``out``; returns the count."""
+    rx = ax1 - ax0
+    ry = ay1 - ay0
+    sx = bx1 - bx0
+    sy = by1 - by0
+    la = math.hypot(rx, ry)
+    lb = math.hypot(sx, sy)
+    if la == 0.0 or lb == 0.0:
+        return 0
+    den = rx * sy - ry * sx
+    qx = bx0 - ax0
+    qy = by0 - ay0
+    if abs(den) > eps * 1e-3 * (la + lb) and abs(den) / (la * lb) > 1e-12:
+        t = (qx * sy - qy * sx) / den
+        u = (qx * ry - qy * rx) / den
+        if -eps / la <= t <= 1 + eps / la and -eps / lb <= u <= 1 + eps / lb:
+            t = min(max(t, 0.0), 1.0)
+            u = min(max(u, 0.0), 1.0)
+            out[0, 0] = t
+            out[0, 1] = u
+            out[0, 2] = ax0 + t * rx
+            out[0, 3] = ay0 + t * ry
+            return 1
+        return 0
+    # parallel: only collinear overlaps matter; report the overlap's end points
+    dist = abs(qx * ry - qy * rx) / la
+    if dist > eps:
+        return 0
+    n = 0
+    t0 = (qx * rx + qy * ry) / (la * la)
+    t1 = ((bx1 - ax0) * rx + (by1 - ay0) * ry) / (la * la)
+    # end points of b on a
+    for k in range(2):
+        t = t0 if k == 0 else t1
+        if -eps / la <= t <= 1 + eps / la:
+            out[n, 0] = min(max(t, 0.0), 1.0)
+            out[n, 1] = 0.0 if k == 0 else 1.0
+            out[n, 2] = bx0 if k == 0 else bx1
+            out[n, 3] = by0 if k == 0 else by1
+            n += 1
+    # end points of a on b
+    for k in range(2):
+        px = ax0 if k == 0 else ax1
+        py = ay0 if k == 0 else ay1
+        u = ((px - bx0) * sx + (py - by0) * sy) / (lb * lb)
+        if -eps / lb <= u <= 1 + eps / lb and n < out.shape[0]:
+            out[n, 0] = 0.0 if k == 0 else 1.0
+            out[n, 1] = min(max(u, 0.0), 1.0)
+            out[n, 2] = px
+            out[n, 3] = py
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _line_arc(lx0, ly0, lx1, ly1, cx, cy, r, a0, sw, eps, out, swap):
+    dx = lx1 - lx0
+    dy = ly1 - ly0
+    ll = math.hypot(dx, dy)
+    if ll == 0.0 or r == 0.0:
+        return 0
+    ux = dx / ll
+    uy = dy / ll
+    # foot of the centre on the line, then +- half chord
+    s = (cx - lx0) * ux + (cy - ly0) * uy
+    fx = lx0 + s * ux
+    fy = ly0 + s * uy
+    h = math.hypot(cx - fx, cy - fy)
+    if h > r + eps:
+        return 0
+    if h >= r - eps * 1e-3:
+        roots = 1
+        half = 0.0
+    else:
+        roots = 2
+        half = math.sqrt(max(r * r - h * h, 0.0))
+    n = 0
+    eps_ang = eps / r
+    for k in range(roots):
+        tt = s + (half if k == 0 else -half)
+        if tt < -eps or tt > ll + eps:
+            continue
+        px = lx0 + tt * ux
+        py = ly0 + tt * uy
+        fa = _frac_on_arc(px, py, cx, cy, a0, sw, eps_ang)
+        if fa < 0.0:
+            continue
+        fl = min(max(tt / ll, 0.0), 1.0)
+        if swap:
+            out[n, 0] = fa
+            out[n, 1] = fl
+        else:
+            out[n, 0] = fl
+            out[n, 1] = fa
+        out[n, 2] = px
+        out[n, 3] = py
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _arc_arc(c1x, c1y, r1, a01, sw1, x01, y01, x11, y11,
+             c2x, c2y, r2, a02, sw2, x02, y02, x12, y12, eps, out):
+    dx = c2x - c1x
+    dy = c2y - c1y
+    dd = math.hypot(dx, dy)
+    n = 0
+    if dd <= eps * 1e-3 and abs(r1 - r2) <= eps:
+        # same circle: overlapping arcs meet at each other's end points
+        for k in range(4):
+            if k < 2:
+                px = x02 if k == 0 else x12
+                py = y02 if k == 0 else y12
+            else:
+                px = x01 if k == 2 else x11
+                py = y01 if k == 2 else y11
+            f1 = _frac_on_arc(px, py, c1x, c1y, a01, sw1, eps / r1)
+            f2 = _frac_on_arc(px, py, c2x, c2y, a02, sw2, eps / r2)
+            if f1 >= 0.0 and f2 >= 0.0:
+                out[n, 0] = f1
+                out[n, 1] = f2
+                out[n, 2] = px
+                out[n, 3] = py
+                n += 1
+        return n
+    if dd > r1 + r2 + eps or dd < abs(r1 - r2) - eps or dd == 0.0:
+        return 0
+    a = (r1 * r1 - r2 * r2 + dd * dd) / (2.0 * dd)
+    hh = r1 * r1 - a * a
+    if hh < 0.0:
+        hh = 0.0
+    h = math.sqrt(hh)
+    mx = c1x + a * dx / dd
+    my = c1y + a * dy / dd
+    roots = 1 if h <= eps * 1e-3 else 2
+    for k in range(roots):
+        sgn = 1.0 if k == 0 else -1.0
+        px = mx - sgn * h * dy / dd
+        py = my + sgn * h * dx / dd
+        f1 = _frac_on_arc(px, py, c1x, c1y, a01, sw1, eps / r1)
+        if f1 < 0.0:
+            continue
+        f2 = _frac_on_arc(px, py, c2x, c2y, a02, sw2, eps / r2)
+        if f2 < 0.0:
+            continue
+        out[n, 0] = f1
+        out[n, 1] = f2
+        out[n, 2] = px
+        out[n, 3] = py
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _pair_intersections(i, j, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, out):
+    if arc[i] and arc[j]:
+        return _arc_arc(cx[i], cy[i], r[i], a0[i], sw[i], x0[i], y0[i], x1[i], y1[i],
+                        cx[j], cy[j], r[j], a0[j], sw[j], x0[j], y0[j], x1[j], y1[j], eps, out)
+    if arc[i]:
+        return _line_arc(x0[j], y0[j], x1[j], y1[j], cx[i], cy[i], r[i], a0[i], sw[i], eps, out, True)
+    if arc[j]:
+        return _line_arc(x0[i], y0[i], x1[i], y1[i], cx[j], cy[j], r[j], a0[j], sw[j], eps, out, False)
+    return _line_line(x0[i], y0[i], x1[i], y1[i], x0[j], y0[j], x1[j], y1[j], eps, out)
+
+
+@njit(cache=True)
+def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items,
+                       gx0, gy0, h, nx, ny, eps):
+    cap = 1024
+    res_i = np.empty(cap, dtype=np.int64)
+    res_j = np.empty(cap, dtype=np.int64)
+    res = np.empty((cap, 4))
+    n = 0
+    tmp = np.empty((4, 4))
+    for c in range(nx * ny):
+        cix = c // ny
+        ciy = c % ny
+        for ka in range(counts[c], counts[c + 1]):
+            i = items[ka]
+            for kb in range(ka + 1, counts[c + 1]):
+                j = items[kb]
+                if bb[i, 0] > bb[j, 2] + eps or bb[j, 0] > bb[i, 2] + eps:
+                    continue
+                if bb[i, 1] > bb[j, 3] + eps or bb[j, 1] > bb[i, 3] + eps:
+                    continue
+                # handle the pair once: in the lowest cell both boxes share
+                ox = max(bb[i, 0], bb[j, 0])
+                oy = max(bb[i, 1], bb[j, 1])
+                cx0 = min(max(int((ox - gx0) / h), 0), nx - 1)
+                cy0 = min(max(int((oy - gy0) / h), 0), ny - 1)
+                # the shared lowest cell must also be one both boxes were entered into
+                ixa = min(max(int((bb[i, 0] - gx0) / h), 0), nx - 1)
+                ixb = min(max(int((bb[j, 0] - gx0) / h), 0), nx - 1)
+                iya = min(max(int((bb[i, 1] - gy0) / h), 0), ny - 1)
+                iyb = min(max(int((bb[j, 1] - gy0) / h), 0), ny - 1)
+                ex = max(ixa, ixb)
+                ey = max(iya, iyb)
+                if cx0 < ex:
+                    cx0 = ex
+                if cy0 < ey:
+                    cy0 = ey
+                if cix != cx0 or ciy != cy0:
+                    continue
+                a, b = (i, j) if i < j else (j, i)
+                m = _pair_intersections(a, b, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, tmp)
+                for k in range(m):
+                    if n >= cap:
+                        cap *= 2
+                        ri = np.empty(cap, dtype=np.int64)
+                        rj = np.empty(cap, dtype=np.int64)
+                        rr = np.empty((cap, 4))
+                        ri[:n] = res_i[:n]
+                        rj[:n] = res_j[:n]
+                        rr[:n] = res[:n]
+                        res_i, res_j, res = ri, rj, rr
+                    res_i[n] = a
+                    res_j[n] = b
+                    res[n, 0] = tmp[k, 0]
+                    res[n, 1] = tmp[k, 1]
+                    res[n, 2] = tmp[k, 2]
+                    res[n, 3] = tmp[k, 3]
+                    n += 1
+    return res_i[:n], res_j[:n], res[:n]
+
+
+def all_intersections(segs: Segments, *, eps: float):
+    """Every crossing or touching point between two segments of the table.
+
+    Returns
+    -------
+    i, j : (K,) int64
+        Segment pairs, ``i < j``.
+    hits : (K, 4) float64
+        ``fi, fj, x, y``: fractions along segment ``i`` and ``j`` and the point (mm).
+        Segments that share an end point report it too.
+    """
+    if len(segs) < 2:
+        return (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 4)))
+    bb = segs.bboxes()
+    gx0, gy0, h, nx, ny = _grid_params(bb, 0.0)
+    counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
+    return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps))
+
+
+def self_intersections(contour: Contour, *, eps: float = 1e-9) -> np.ndarray:
+    """Points (K, 2) where a contour crosses or touches itself, joints between neighbours excluded.
+
+    Used by tests and strict-mode checks: an offset piece must return an empty array.
+    """
+    segs, _ = segments_of([contour])
+    i, j, hits = all_intersections(segs, eps=eps)
+    n = len(segs)
+    if n == 0:
+        return np.zeros((0, 2))
+    at_end_i = (hits[:, 0] <= 1e-9) | (hits[:, 0] >= 1 - 1e-9)
+    at_end_j = (hits[:, 1] <= 1e-9) | (hits[:, 1] >= 1 - 1e-9)
+    neighbours = (j == i + 1) | (contour.closed & (i == 0) & (j == n - 1))
+    keep = ~(neighbours & at_end_i & at_end_j)
+    # neighbours of a 2-segment closed contour meet at both ends
+    if contour.closed and n == 2:
+        keep &= ~(at_end_i & at_end_j)
+    return hits[keep, 2:4]
