@@ -1,0 +1,1 @@
+"""Controller posts: each module defines ``POST``, a :class:`cam.gcode.post.Post`."""
