@@ -1,13 +1,41 @@
 """Tessellate OCP shapes into plain triangle arrays for the kernel."""
 from __future__ import annotations
 
+import os
+import tempfile
+
 import numpy as np
 
+from cam import tolerances
 from exchange.errors import ExchangeError
 
+#: one binary STL record: normal, three vertices (float32), attribute word
+_STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("v", "<f4", (3, 3)), ("attr", "<u2")])
 
-def tessellate(shape, *, linear: float = 0.01, angular: float = 0.1, relative: bool = False):
+
+def _face_map(shape):
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+
+    faces = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, TopAbs_FACE, faces)
+    return faces
+
+
+def _triangulation(face):
+    from OCP.BRep import BRep_Tool
+    from OCP.TopLoc import TopLoc_Location
+
+    return BRep_Tool.Triangulation_s(face, TopLoc_Location())
+
+
+def tessellate(shape, *, linear: float = tolerances.MESH_LINEAR, angular: float = tolerances.MESH_ANGULAR,
+               relative: bool = False):
     """Triangulate every face of ``shape``.
+
+    Faces that already carry a triangulation (an STL read, or an earlier call) are reused as
+    they are; otherwise the whole shape is meshed with ``BRepMesh_IncrementalMesh``.
 
     Parameters
     ----------
@@ -16,57 +44,85 @@ def tessellate(shape, *, linear: float = 0.01, angular: float = 0.1, relative: b
         Linear deflection (chord error) in mm (relative to edge size when ``relative``).
     angular : float
         Angular deflection in radians.
+    relative : bool
+        Interpret ``linear`` relative to each edge's size.
 
     Returns
     -------
     triangles : (M, 3, 3) float64
         Vertices of each triangle in mm, counter-clockwise seen from outside the material.
+        Coordinates go through OCCT's binary STL writer, i.e. float32 relative to the centre
+        of the shape's box: the rounding error is below 1e-7 of the part size, far under any
+        useful chord tolerance.
     face_index : (M,) int32
         Index of the face (in ``TopExp.MapShapes`` order) each triangle belongs to.
 
     Raises
     ------
     ExchangeError
-        When the shape has no face that could be triangulated.
+        When the shape has no face that could be triangulated, or the mesh export fails.
     """
-    from OCP.BRep import BRep_Tool
+    from OCP.BRepBndLib import BRepBndLib
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
-    from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED
-    from OCP.TopExp import TopExp
+    from OCP.Bnd import Bnd_Box
+    from OCP.gp import gp_Trsf, gp_Vec
+    from OCP.StlAPI import StlAPI_Writer
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopoDS import TopoDS
-    from OCP.TopTools import TopTools_IndexedMapOfShape
 
-    faces = TopTools_IndexedMapOfShape()
-    TopExp.MapShapes_s(shape, TopAbs_FACE, faces)
-    needs_mesh = False
-    for i in range(1, faces.Extent() + 1):
-        loc = TopLoc_Location()
-        if BRep_Tool.Triangulation_s(TopoDS.Face_s(faces.FindKey(i)), loc) is None:
-            needs_mesh = True
-            break
-    if needs_mesh:
-        BRepMesh_IncrementalMesh(shape, linear, relative, angular, True)
-    tris, owners = [], []
-    for i in range(1, faces.Extent() + 1):
-        face = TopoDS.Face_s(faces.FindKey(i))
-        loc = TopLoc_Location()
-        tri = BRep_Tool.Triangulation_s(face, loc)
-        if tri is None or tri.NbTriangles() == 0:
-            continue
-        trsf = loc.Transformation()
-        nodes = np.empty((tri.NbNodes(), 3))
-        for k in range(1, tri.NbNodes() + 1):
-            p = tri.Node(k).Transformed(trsf)
-            nodes[k - 1] = (p.X(), p.Y(), p.Z())
-        idx = np.empty((tri.NbTriangles(), 3), dtype=np.int64)
-        for k in range(1, tri.NbTriangles() + 1):
-            a, b, c = tri.Triangle(k).Get()
-            idx[k - 1] = (a - 1, b - 1, c - 1)
-        if face.Orientation() == TopAbs_REVERSED:
-            idx = idx[:, ::-1]
-        tris.append(nodes[idx])
-        owners.append(np.full(len(idx), i - 1, dtype=np.int32))
-    if not tris:
+    if not linear > 0 or not angular > 0:
+        raise ExchangeError(f"tessellation deflections must be positive (linear={linear}, angular={angular})")
+    faces = _face_map(shape)
+    if faces.Extent() == 0:
         raise ExchangeError("shape has no face that could be triangulated")
-    return np.ascontiguousarray(np.concatenate(tris)), np.concatenate(owners)
+    if any(_triangulation(TopoDS.Face_s(faces.FindKey(i))) is None for i in range(1, faces.Extent() + 1)):
+        BRepMesh_IncrementalMesh(shape, linear, relative, angular, True)
+
+    # The STL writer walks the faces with TopExp_Explorer, applies each face's location and
+    # flips reversed faces, all in C++; we only need to know how many triangles each visited
+    # face contributed to label them. The explorer may visit a face twice (shared between
+    # shells); only its first visit is kept so the result matches the unique face map.
+    owners, keep, seen = [], [], set()
+    exp = TopExp_Explorer(shape, TopAbs_FACE)
+    while exp.More():
+        face = TopoDS.Face_s(exp.Current())
+        tri = _triangulation(face)
+        n = 0 if tri is None else tri.NbTriangles()
+        if n:
+            idx = faces.FindIndex(face) - 1
+            owners.append(np.full(n, idx, dtype=np.int32))
+            keep.append(np.full(n, idx not in seen))
+            seen.add(idx)
+        exp.Next()
+    if not owners:
+        raise ExchangeError("shape has no face that could be triangulated")
+
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box, True)
+    xmin, ymin, zmin, xmax, ymax, zmax = box.Get()
+    centre = np.array([(xmin + xmax) / 2, (ymin + ymax) / 2, (zmin + zmax) / 2])
+    move = gp_Trsf()
+    move.SetTranslation(gp_Vec(*(-centre)))
+    centred = shape.Moved(TopLoc_Location(move))
+
+    fd, tmp = tempfile.mkstemp(prefix="chipload-mesh-", suffix=".stl")
+    os.close(fd)
+    try:
+        writer = StlAPI_Writer()
+        writer.ASCIIMode = False
+        if not writer.Write(centred, tmp):
+            raise ExchangeError("OCCT could not export the triangulation")
+        with open(tmp, "rb") as fh:
+            fh.seek(80)
+            count = int(np.frombuffer(fh.read(4), dtype="<u4")[0])
+            records = np.frombuffer(fh.read(), dtype=_STL_RECORD, count=count)
+    finally:
+        os.unlink(tmp)
+    owners = np.concatenate(owners)
+    keep = np.concatenate(keep)
+    if len(records) != len(owners):
+        raise ExchangeError(f"mesh export gave {len(records)} triangles, the faces hold {len(owners)}")
+    tris = records["v"].astype(np.float64) + centre
+    return np.ascontiguousarray(tris[keep]), np.ascontiguousarray(owners[keep])
