@@ -1,0 +1,432 @@
+"""Sheet metal: bend allowance, K-factor conventions, and unfolding over the face graph.
+
+A constant-thickness part is a set of planar faces joined by cylindrical bends. One skin of the
+sheet (the faces reachable from the base face across tangent edges) is unrolled: planes
+rigidly, bends at the neutral radius ``r + K T`` (so each bend lays down its bend allowance
+``BA = theta (r + K T)``), each face placed against its parent across the shared edge of a
+spanning tree of the face graph (breadth first from the base). Skin edges whose neighbour is
+not in the skin (the thickness walls of the outline, holes and cut-outs) make up the flat
+pattern's contours.
+
+K-factor conventions: ANSI/ISO measure the neutral fibre from the inner surface as a fraction
+of T (``r_n = r + K T``, typically 0.3 ... 0.5); DIN 6935 measures it as a fraction of T/2
+(``r_n = r + K_DIN T / 2``), so ``K_DIN = 2 K_ANSI``.
+
+The input is duck-typed on :class:`exchange.sheet.SheetModel` (``faces`` with ``kind``,
+``area``, ``forward``, frame, ``radius``, ``semi_angle`` and ``wires`` of edge uses carrying
+``edge``, ``xyz``, ``uv``, ``kind``; ``edges`` with ``faces`` and ``angle``).
+"""
+from __future__ import annotations
+
+import enum
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cam.contour import Contour
+from cam.errors import FlattenError, InvalidInput
+from cam.flatten import unroll
+from cam.tolerances import CHAIN_GAP
+
+log = logging.getLogger(__name__)
+
+__all__ = ["KConvention", "ansi_k", "neutral_radius", "bend_allowance", "Bend", "FlatPattern",
+           "unfold_sheet", "chain_loops", "DEFAULT_K", "SMOOTH_ANGLE"]
+
+#: Default K-factor (ANSI convention), a common value for mild steel air bending.
+DEFAULT_K = 0.44
+#: Faces meeting at less than this angle between their normals are tangent (rad).
+SMOOTH_ANGLE = math.radians(0.5)
+
+
+class KConvention(enum.Enum):
+    """How a K-factor is expressed: ``ansi`` (fraction of T) or ``din`` (fraction of T/2)."""
+
+    ANSI = "ansi"
+    DIN = "din"
+
+    @classmethod
+    def parse(cls, value) -> "KConvention":
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            valid = ", ".join(c.value for c in cls)
+            raise InvalidInput(f"unknown K-factor convention {value!r}; valid: {valid}") from None
+
+
+def ansi_k(k: float, convention="ansi") -> float:
+    """The ANSI K-factor for ``k`` given in ``convention`` (``din`` halves it).
+
+    Raises InvalidInput when the ANSI value falls outside [0, 1].
+    """
+    conv = KConvention.parse(convention)
+    ka = float(k) / 2.0 if conv is KConvention.DIN else float(k)
+    if not (0.0 <= ka <= 1.0) or not math.isfinite(ka):
+        raise InvalidInput(f"K-factor {k} ({conv.value}) puts the neutral fibre outside the sheet")
+    return ka
+
+
+def neutral_radius(inner_radius: float, thickness: float, k: float, *, convention="ansi") -> float:
+    """``r + K T`` in mm (K converted from ``convention`` to ANSI first)."""
+    if inner_radius < 0 or not thickness > 0:
+        raise InvalidInput(f"need inner radius >= 0 and thickness > 0, got {inner_radius}, {thickness}")
+    return inner_radius + ansi_k(k, convention) * thickness
+
+
+def bend_allowance(angle: float, inner_radius: float, thickness: float, k: float, *,
+                   convention="ansi") -> float:
+    """Bend allowance ``BA = theta (r + K T)`` in mm for a bend of ``angle`` radians.
+
+    Parameters
+    ----------
+    angle : float
+        Bend angle (rad), the angle the flange turns through (90 deg bend = pi/2).
+    inner_radius, thickness : float
+        mm.
+    k : float
+        K-factor in ``convention`` (``ansi`` default; ``din`` = 2 x ANSI).
+    """
+    return abs(angle) * neutral_radius(inner_radius, thickness, k, convention=convention)
+
+
+@dataclass
+class Bend:
+    """One bend of a flat pattern.
+
+    Attributes
+    ----------
+    face : int
+        Index of the bend's cylindrical skin face.
+    line : (2, 2) float64
+        Bend centre line in the flat (mm).
+    angle : float
+        Bend angle (rad).
+    inner_radius : float
+        mm.
+    direction : str
+        ``up`` (the flange rises toward the viewer of the flat pattern) or ``down``.
+    allowance : float
+        Width of the bend zone in the flat, ``theta (r + K T)`` (mm).
+    zone : (2, 2, 2) float64
+        The two bend tangent lines in the flat.
+    """
+
+    face: int
+    line: np.ndarray
+    angle: float
+    inner_radius: float
+    direction: str
+    allowance: float
+    zone: np.ndarray
+
+
+@dataclass
+class FlatPattern:
+    """The unfolded part.
+
+    Attributes
+    ----------
+    outline : Contour
+        Outer contour (counter-clockwise), mm.
+    inner : list of Contour
+        Holes and cut-outs.
+    bends : list of Bend
+    face_xy : dict int -> list of (n, 2) arrays
+        Every skin face's wires in the flat (for pictures and checks).
+    skin : list of int
+        Faces unrolled (the base first).
+    base : int
+    thickness, k_ansi : float
+    area_flat : float
+        Outline area minus inner areas (mm^2).
+    area_neutral : float
+        Area of the neutral surface computed from the 3D faces (planes as they are, bends scaled
+        by ``r_n / R``), mm^2.
+    closure : float
+        Largest mismatch (mm) along skin edges that are not in the spanning tree (0 for an
+        open-tree part; large means the part cannot be unfolded without a cut).
+    faces : list of dict
+        Per face: index, class, area 3D, flat area.
+    """
+
+    outline: Contour
+    inner: list
+    bends: list
+    face_xy: dict
+    skin: list
+    base: int
+    thickness: float
+    k_ansi: float
+    area_flat: float
+    area_neutral: float
+    closure: float = 0.0
+    faces: list = field(default_factory=list)
+
+
+def _direct(f) -> bool:
+    return float(np.cross(f.xdir, f.ydir) @ f.zdir) > 0
+
+
+def _concave(f) -> bool:
+    """Cylinder skin face whose outward normal points toward the axis (the inside of a bend)."""
+    return (f.forward == _direct(f)) is False
+
+
+def _local_map(f, thickness: float, k_ansi: float):
+    if f.kind == "plane":
+        return lambda uv: unroll.plane_uv(uv, forward=f.forward)
+    if f.kind == "cylinder":
+        r_in = f.radius if _concave(f) else f.radius - thickness
+        if r_in < -1e-9:
+            raise FlattenError(f"face {f.index}: bend radius {f.radius:g} is smaller than the thickness "
+                               f"{thickness:g}; wrong --thickness?")
+        rn = max(r_in, 0.0) + k_ansi * thickness
+        if rn <= 0:
+            raise FlattenError(f"face {f.index}: zero neutral radius (sharp bend with K = 0)")
+        return lambda uv: unroll.cylinder_uv(uv, f.radius, forward=f.forward, flat_radius=rn)
+    if f.kind == "cone":
+        return lambda uv: unroll.cone_uv(uv, f.radius, f.semi_angle, forward=f.forward)
+    raise FlattenError(f"face {f.index} is a {f.kind} surface joined smoothly to the sheet; "
+                       "only planes, cylinders and cones unroll exactly")
+
+
+def _poly_area(xy: np.ndarray) -> float:
+    x, y = xy[:, 0], xy[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def chain_loops(polylines, *, gap: float = CHAIN_GAP) -> tuple[list, list]:
+    """Chain directed polylines (each (n, 2), n >= 2) end-to-start into closed loops.
+
+    Returns
+    -------
+    loops : list of list of int
+        Indices of the polylines of each closed loop, in order.
+    open_chains : list of list of int
+        Chains that could not be closed within ``gap``.
+    """
+    from scipy.spatial import cKDTree
+
+    n = len(polylines)
+    if n == 0:
+        return [], []
+    starts = np.array([p[0] for p in polylines])
+    tree = cKDTree(starts)
+    used = np.zeros(n, dtype=bool)
+    loops, opens = [], []
+    for i0 in range(n):
+        if used[i0]:
+            continue
+        chain = [i0]
+        used[i0] = True
+        closed = False
+        while True:
+            end = polylines[chain[-1]][-1]
+            if np.linalg.norm(end - polylines[chain[0]][0]) <= gap and len(chain) > 0:
+                # a single closed polyline (a full circle) or a completed loop
+                closed = True
+                break
+            cand = tree.query_ball_point(end, gap)
+            cand = [c for c in cand if not used[c]]
+            if not cand:
+                break
+            c = min(cand, key=lambda c: float(np.linalg.norm(starts[c] - end)))
+            used[c] = True
+            chain.append(c)
+        (loops if closed else opens).append(chain)
+    return loops, opens
+
+
+def _arc_or_line(xy: np.ndarray, kind: str, tol: float = 1e-6):
+    """Vertices and bulges for one polyline: a line, a fitted circular arc, or the samples."""
+    if len(xy) == 2:
+        return xy[:1], np.zeros(1)
+    a, b = xy[0], xy[-1]
+    d = b - a
+    L = float(np.hypot(*d))
+    if L > 0:
+        dist = np.abs((xy[:, 0] - a[0]) * d[1] - (xy[:, 1] - a[1]) * d[0]) / L
+        if dist.max() <= tol:
+            return xy[:1], np.zeros(1)
+    if kind == "circle" and len(xy) >= 3:
+        # circle through three samples; accept when every sample lies on it
+        p, q, r = xy[0], xy[len(xy) // 2], xy[-1] if L > tol else xy[(3 * len(xy)) // 4]
+        m = np.array([[q[0] - p[0], q[1] - p[1]], [r[0] - p[0], r[1] - p[1]]])
+        rhs = 0.5 * np.array([q @ q - p @ p, r @ r - p @ p])
+        if abs(np.linalg.det(m)) > 1e-12:
+            c = np.linalg.solve(m, rhs)
+            rad = np.linalg.norm(xy - c, axis=1)
+            if np.abs(rad - rad.mean()).max() <= tol:
+                ang = np.unwrap(np.arctan2(xy[:, 1] - c[1], xy[:, 0] - c[0]))
+                sweep = ang[-1] - ang[0]
+                pieces = max(1, int(math.ceil(abs(sweep) / (math.pi / 2) - 1e-9)))
+                idx = np.linspace(0, len(xy) - 1, pieces + 1)
+                ta = np.interp(idx, np.arange(len(xy)), ang)
+                verts = c + rad.mean() * np.stack([np.cos(ta[:-1]), np.sin(ta[:-1])], axis=1)
+                bul = np.tan(np.diff(ta) / 4.0)
+                return verts, bul
+    return xy[:-1], np.zeros(len(xy) - 1)
+
+
+def _loop_contour(parts) -> Contour:
+    verts, buls = [], []
+    for xy, kind in parts:
+        v, b = _arc_or_line(xy, kind)
+        verts.append(v)
+        buls.append(b)
+    return Contour(np.concatenate(verts), np.concatenate(buls), closed=True)
+
+
+def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="ansi",
+                 base: int | None = None, smooth_angle: float = SMOOTH_ANGLE) -> FlatPattern:
+    """Unfold a constant-thickness sheet-metal part.
+
+    Parameters
+    ----------
+    model : exchange.sheet.SheetModel (duck-typed)
+        Faces, edges and sampled wires of the part.
+    thickness : float, keyword-only
+        Sheet thickness T (mm), > 0.
+    k : float, keyword-only
+        K-factor (default 0.44, ANSI).
+    convention : {"ansi", "din"}, keyword-only
+        K-factor convention; ``din`` values are twice the ANSI ones.
+    base : int, optional, keyword-only
+        Face index to keep fixed (default: the largest planar face).
+    smooth_angle : float, keyword-only
+        Faces whose normals differ by less than this (rad) across an edge are one skin.
+
+    Returns
+    -------
+    FlatPattern
+
+    Raises
+    ------
+    FlattenError
+        No planar face, a base face that is not planar, a non-developable face in the skin, or
+        boundary edges that do not close into loops.
+    InvalidInput
+        Non-positive thickness or a K-factor outside the sheet.
+    """
+    if not thickness > 0:
+        raise InvalidInput(f"thickness must be positive, got {thickness}")
+    ka = ansi_k(k, convention)
+    faces = model.faces
+    if base is None:
+        planes = [f for f in faces if f.kind == "plane"]
+        if not planes:
+            raise FlattenError("the part has no planar face to unfold from")
+        base = max(planes, key=lambda f: f.area).index
+    if not (0 <= base < len(faces)):
+        raise InvalidInput(f"base face {base} out of range 0..{len(faces) - 1}")
+    if faces[base].kind != "plane":
+        raise FlattenError(f"base face {base} is a {faces[base].kind}, not a plane")
+
+    smooth = {}
+    for ei, e in enumerate(model.edges):
+        if len(e.faces) == 2 and e.faces[0] != e.faces[1] and e.angle == e.angle and e.angle < smooth_angle:
+            smooth[ei] = e.faces
+    nbrs: dict[int, list] = {}
+    for ei, (a, b) in smooth.items():
+        nbrs.setdefault(a, []).append((b, ei))
+        nbrs.setdefault(b, []).append((a, ei))
+
+    uses = {f.index: {u.edge: u for w in f.wires for u in w} for f in faces}
+    maps = {base: _local_map(faces[base], thickness, ka)}
+    rigid = {base: (np.eye(2), np.zeros(2))}
+    order, parent = [base], {base: None}
+    tree_edges = set()
+    queue = deque([base])
+    while queue:
+        fi = queue.popleft()
+        for nb, ei in sorted(nbrs.get(fi, ())):
+            if nb in parent:
+                continue
+            f = faces[nb]
+            maps[nb] = _local_map(f, thickness, ka)
+            pu, cu = uses[fi][ei], uses[nb][ei]
+            dst = unroll.apply_rigid(maps[fi](pu.uv), *rigid[fi])
+            src = maps[nb](cu.uv)
+            if np.linalg.norm(cu.xyz[0] - pu.xyz[0]) > np.linalg.norm(cu.xyz[0] - pu.xyz[-1]):
+                src = src[::-1]
+            rigid[nb] = unroll.rigid_fit_2d(src, dst)
+            parent[nb] = fi
+            tree_edges.add(ei)
+            order.append(nb)
+            queue.append(nb)
+    skin = set(order)
+
+    closure = 0.0
+    for ei, (a, b) in smooth.items():
+        if ei in tree_edges or a not in skin:
+            continue
+        pa = unroll.apply_rigid(maps[a](uses[a][ei].uv), *rigid[a])
+        pb = unroll.apply_rigid(maps[b](uses[b][ei].uv), *rigid[b])[::-1]
+        closure = max(closure, float(np.abs(pa - pb).max()), )
+
+    face_xy, boundary, report = {}, [], []
+    for fi in order:
+        f = faces[fi]
+        wires_xy = []
+        for w in f.wires:
+            pts = []
+            for u in w:
+                xy = unroll.apply_rigid(maps[fi](u.uv), *rigid[fi])
+                pts.append(xy)
+                e = model.edges[u.edge]
+                inside = len(e.faces) == 2 and all(x in skin for x in e.faces) and u.edge in smooth
+                seam = len(e.faces) == 2 and e.faces[0] == e.faces[1]
+                if not inside and not seam:
+                    boundary.append((xy, u.kind))
+            wires_xy.append(np.concatenate(pts))
+        face_xy[fi] = wires_xy
+        flat = sum(_poly_area(w) for w in wires_xy)
+        report.append({"face": fi, "class": f.kind, "area_3d": f.area, "area_flat": abs(flat)})
+
+    polys = [p for p, _ in boundary]
+    loops, opens = chain_loops(polys)
+    if opens:
+        ends = polys[opens[0][-1]][-1]
+        raise FlattenError(f"{len(opens)} boundary chain(s) do not close (first ends at "
+                           f"({ends[0]:.3f}, {ends[1]:.3f})); is the part one constant-thickness sheet?")
+    contours = [_loop_contour([boundary[i] for i in loop]) for loop in loops]
+    if not contours:
+        raise FlattenError("the unfolded skin has no boundary")
+    contours.sort(key=lambda c: -abs(c.signed_area))
+    outline = contours[0]
+    if outline.signed_area < 0:
+        outline = outline.reversed()
+    inner = contours[1:]
+    area_flat = outline.area - sum(c.area for c in inner)
+
+    bends, area_neutral = [], 0.0
+    for fi in order:
+        f = faces[fi]
+        if f.kind != "cylinder":
+            area_neutral += f.area
+            continue
+        concave = _concave(f)
+        r_in = f.radius if concave else f.radius - thickness
+        rn = max(r_in, 0.0) + ka * thickness
+        area_neutral += f.area * rn / f.radius
+        uv = np.concatenate([u.uv for w in f.wires for u in w])
+        u0, u1 = float(uv[:, 0].min()), float(uv[:, 0].max())
+        v0, v1 = float(uv[:, 1].min()), float(uv[:, 1].max())
+        ang = u1 - u0
+
+        def to_flat(u, fi=fi):
+            return unroll.apply_rigid(maps[fi](np.array([[u, v0], [u, v1]])), *rigid[fi])
+
+        bends.append(Bend(face=fi, line=to_flat(0.5 * (u0 + u1)), angle=ang, inner_radius=max(r_in, 0.0),
+                          direction="up" if concave else "down", allowance=ang * rn,
+                          zone=np.stack([to_flat(u0), to_flat(u1)])))
+    log.debug("unfolded %d faces around base %d, %d bends, closure %.3g mm", len(order), base,
+              len(bends), closure)
+    return FlatPattern(outline=outline, inner=inner, bends=bends, face_xy=face_xy, skin=order, base=base,
+                       thickness=float(thickness), k_ansi=ka, area_flat=float(area_flat),
+                       area_neutral=float(area_neutral), closure=closure, faces=report)

@@ -1,0 +1,179 @@
+"""Exact (isometric) unrolling of planes, cylinders, cones and ruled strips.
+
+The surface-parameter maps follow OCCT's parametrisations (see :mod:`exchange.sheet`):
+
+* plane     ``(u, v) -> (u, v)``
+* cylinder  ``(u, v) -> (R u, v)``
+* cone      ``(u, v) -> rho (cos phi, sin phi)`` with ``rho = (R + v sin a) / |sin a|`` the slant
+  distance from the apex and ``phi = -sign(a) |sin a| u``, so a full turn becomes a sector of
+  angle ``2 pi |sin a|``.
+
+Each map preserves orientation with respect to ``S_u x S_v``; pass ``forward=False`` for a face
+whose outward normal is the opposite, and the result is mirrored so the face is seen from
+outside. Ruled strips (two polylines whose matching points are the rulings) are unfolded
+quad by quad, each quad split along a diagonal, so a developable strip comes out exact.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cam.errors import InvalidInput
+
+__all__ = ["plane_uv", "cylinder_uv", "cone_uv", "unfold_strip", "StripUnfold", "rigid_fit_2d",
+           "apply_rigid"]
+
+
+def _uv(uv) -> np.ndarray:
+    a = np.asarray(uv, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise InvalidInput(f"uv must be (N, 2), got shape {a.shape}")
+    return a
+
+
+def _orient(xy: np.ndarray, forward: bool) -> np.ndarray:
+    if not forward:
+        xy = xy.copy()
+        xy[:, 0] = -xy[:, 0]
+    return xy
+
+
+def plane_uv(uv, *, forward: bool = True) -> np.ndarray:
+    """Flat coordinates (N, 2) mm of plane parameters ``uv`` (N, 2): the identity."""
+    return _orient(_uv(uv).copy(), forward)
+
+
+def cylinder_uv(uv, radius: float, *, forward: bool = True, flat_radius: float | None = None) -> np.ndarray:
+    """Unroll cylinder parameters ``uv`` (N, 2) (u in rad, v in mm) to ``(R u, v)``.
+
+    ``flat_radius`` replaces R in the circumferential direction (sheet metal unrolls a bend at
+    its neutral radius ``r + K T``, not at the radius of the skin being unrolled).
+    """
+    if not radius > 0:
+        raise InvalidInput(f"cylinder radius must be positive, got {radius}")
+    r = radius if flat_radius is None else flat_radius
+    if not r > 0:
+        raise InvalidInput(f"flat radius must be positive, got {flat_radius}")
+    a = _uv(uv)
+    return _orient(np.stack([r * a[:, 0], a[:, 1]], axis=1), forward)
+
+
+def cone_uv(uv, ref_radius: float, semi_angle: float, *, forward: bool = True) -> np.ndarray:
+    """Unroll cone parameters ``uv`` (N, 2) to an annular sector around the apex at (0, 0).
+
+    ``semi_angle`` keeps OCP's sign (negative: the cone narrows along its axis). Points map to
+    polar coordinates ``(rho, phi)``: ``rho`` = slant distance from the apex, ``phi`` =
+    ``|sin a|`` times the angle around the axis.
+    """
+    s = math.sin(semi_angle)
+    if not (abs(s) > 1e-12 and abs(semi_angle) < math.pi / 2):
+        raise InvalidInput(f"cone semi-angle must be in (0, pi/2) in magnitude, got {semi_angle}")
+    if ref_radius < 0:
+        raise InvalidInput(f"cone reference radius must not be negative, got {ref_radius}")
+    a = _uv(uv)
+    rho = (ref_radius + a[:, 1] * s) / abs(s)
+    phi = -math.copysign(1.0, s) * abs(s) * a[:, 0]
+    return _orient(np.stack([rho * np.cos(phi), rho * np.sin(phi)], axis=1), forward)
+
+
+def rigid_fit_2d(src, dst) -> tuple[np.ndarray, np.ndarray]:
+    """Proper rotation ``Q`` (2, 2) and translation ``t`` (2,) minimising ``|src Q^T + t - dst|``.
+
+    Raises InvalidInput for fewer than two distinct points.
+    """
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
+    if len(src) != len(dst) or len(src) < 2:
+        raise InvalidInput("rigid fit needs two matching (N, 2) point sets with N >= 2")
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    a, b = src - cs, dst - cd
+    if np.abs(a).max() == 0:
+        raise InvalidInput("rigid fit needs at least two distinct points")
+    h = a.T @ b
+    # closed form for the 2D Kabsch problem restricted to rotations
+    ang = math.atan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1])
+    q = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+    return q, cd - q @ cs
+
+
+def apply_rigid(xy, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``xy @ q.T + t`` for (N, 2) points."""
+    return np.asarray(xy, float) @ q.T + t
+
+
+class StripUnfold:
+    """Result of :func:`unfold_strip`.
+
+    Attributes
+    ----------
+    a, b : (n, 2) float64
+        Flat positions of the two boundary polylines (rulings join ``a[i]`` and ``b[i]``).
+    triangles : (2(n-1), 3) int
+        Triangles over the stacked vertex array ``[a; b]`` (indices < n are on ``a``).
+    diag_strain : (n-1,) float64
+        Relative change of each quad's second diagonal: 0 for a planar quad (a developable
+        strip), growing with the twist between consecutive rulings.
+    """
+
+    def __init__(self, a, b, triangles, diag_strain):
+        self.a, self.b, self.triangles, self.diag_strain = a, b, triangles, diag_strain
+
+    @property
+    def points(self) -> np.ndarray:
+        return np.concatenate([self.a, self.b])
+
+
+def _place(p0, p1, d0, d1, side):
+    """Flat position of a point at distances d0 from p0 and d1 from p1, on the given side."""
+    e = p1 - p0
+    L = math.hypot(e[0], e[1])
+    x = (d0 * d0 - d1 * d1 + L * L) / (2.0 * L)
+    y2 = d0 * d0 - x * x
+    y = math.sqrt(y2) if y2 > 0 else 0.0
+    ex = e / L
+    ey = np.array([-ex[1], ex[0]])
+    return p0 + x * ex + side * y * ey
+
+
+def unfold_strip(a3, b3) -> StripUnfold:
+    """Unfold a ruled strip given by two (n, 3) polylines whose rows are the ruling ends.
+
+    Each quad ``a[i], a[i+1], b[i+1], b[i]`` is split along ``a[i+1]-b[i]`` and its triangles
+    are laid down one after the other keeping all their edge lengths, so the lengths along
+    both boundaries and along every ruling are exact by construction. The strain reported is
+    that of the quad's other diagonal (``a[i]-b[i+1]``), which only a planar (developable) quad
+    keeps.
+
+    Raises
+    ------
+    InvalidInput
+        Shapes differ, n < 2, or a ruling has zero length.
+    """
+    a3 = np.asarray(a3, float)
+    b3 = np.asarray(b3, float)
+    if a3.shape != b3.shape or a3.ndim != 2 or a3.shape[1] != 3 or len(a3) < 2:
+        raise InvalidInput(f"strip needs two (n, 3) polylines with n >= 2, got {a3.shape} and {b3.shape}")
+    rl = np.linalg.norm(b3 - a3, axis=1)
+    if rl.min() <= 0:
+        raise InvalidInput("a ruling has zero length (the two curves touch)")
+    n = len(a3)
+    a2 = np.zeros((n, 2))
+    b2 = np.zeros((n, 2))
+    b2[0] = (rl[0], 0.0)
+    a2[0] = (0.0, 0.0)
+    tris = []
+    strain = np.zeros(n - 1)
+
+    def d(p, q):
+        return float(np.linalg.norm(p - q))
+
+    for i in range(n - 1):
+        # triangle (a_i, b_i, a_{i+1}) then (a_{i+1}, b_i, b_{i+1}); both on the far side of the
+        # previous ruling, i.e. on the left of a_i -> b_i for a counter-clockwise layout
+        a2[i + 1] = _place(a2[i], b2[i], d(a3[i], a3[i + 1]), d(b3[i], a3[i + 1]), -1.0)
+        b2[i + 1] = _place(a2[i + 1], b2[i], d(a3[i + 1], b3[i + 1]), d(b3[i], b3[i + 1]), -1.0)
+        tris.append((i, n + i, i + 1))
+        tris.append((i + 1, n + i, n + i + 1))
+        d3 = d(a3[i], b3[i + 1])
+        strain[i] = (d(a2[i], b2[i + 1]) - d3) / d3 if d3 > 0 else 0.0
+    return StripUnfold(a2, b2, np.array(tris, dtype=np.int64), strain)
