@@ -1,0 +1,326 @@
+"""Sweep the exact cutter profile along every move of a tool path through a height map.
+
+For one straight move from ``A`` to ``B`` and one cell centre ``q``, write the horizontal
+motion as ``tau in [0, L]`` (mm travelled in XY), ``m = dz / L`` its slope, ``s`` and ``w``
+the along-track and cross-track coordinates of ``q`` relative to ``A``. The tool surface
+over ``q`` when the tip is at ``tau`` is
+
+    f(tau) = A.z + m tau + h(sqrt((s - tau)^2 + w^2)),
+
+with ``h`` the cutter profile (:meth:`cam.cutters.Cutter.height`). ``h`` is convex and
+non-decreasing for all four shapes and the radial distance is convex in ``tau``, so ``f``
+is convex on the interval where the cutter covers ``q``; the new stock height is its
+minimum, found exactly: the stationary point ``sigma = s - tau`` of ``f`` solves
+``h'(r) sigma / r = m``, which has a closed form for the ball
+(``sigma = m sqrt((R^2 - w^2) / (1 + m^2))``) and the vee (``sigma = m |w| / sqrt(k^2 - m^2)``
+with ``k = cot(half angle)``, none when ``|m| >= k``), none at all for the flat (the
+minimum is at an end of the interval), and is bracketed and bisected for the bull
+(monotone in ``sigma``). Clamping it into the covering interval gives the minimum.
+
+Arcs (and helices) are cut as lines within a chord tolerance much smaller than a cell
+(default :data:`cam.tolerances.CHORD`), so the surface they leave is the arc's own to that
+tolerance.
+
+The kernel runs over bands of rows in parallel (numba ``prange``); each band applies the
+moves in program order, so the result does not depend on the number of threads.
+"""
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+from numba import get_num_threads, njit, prange
+
+from cam import tolerances
+from cam.cutters import Cutter
+from cam.errors import InvalidInput
+from cam.sim.heightmap import HeightMap
+from cam.toolpath import Toolpath
+
+__all__ = ["simulate", "sweep_segments"]
+
+log = logging.getLogger(__name__)
+
+_BIG = 1e300
+_BISECT = 48
+
+
+@njit(cache=True, inline="always")
+def _profile(code, R, rc, k, r):
+    if r > R:
+        r = R
+    if code == 0:
+        return 0.0
+    if code == 1:
+        return R - math.sqrt(max(R * R - r * r, 0.0))
+    if code == 2:
+        d = r - (R - rc)
+        if d <= 0.0:
+            return 0.0
+        return rc - math.sqrt(max(rc * rc - d * d, 0.0))
+    return r * k
+
+
+@njit(cache=True, inline="always")
+def _bull_slope(R, rc, sigma, w2):
+    # d/dsigma of h(sqrt(sigma^2 + w^2)) for the bull: h'(r) sigma / r
+    r = math.sqrt(sigma * sigma + w2)
+    d = r - (R - rc)
+    if d <= 0.0 or r <= 0.0:
+        return 0.0
+    q = rc * rc - d * d
+    if q <= 0.0:
+        return _BIG if sigma > 0 else -_BIG
+    return d / math.sqrt(q) * sigma / r
+
+
+@njit(cache=True, inline="always")
+def _stationary(code, R, rc, k, m, w2, c):
+    """Along-track offset sigma of the cell ahead of the tip where f is stationary."""
+    if code == 0:
+        if m > 0.0:
+            return _BIG
+        if m < 0.0:
+            return -_BIG
+        return 0.0
+    if code == 1:
+        return m * c / math.sqrt(1.0 + m * m)
+    if code == 3:
+        if abs(m) >= k:
+            return _BIG if m > 0.0 else -_BIG
+        return m * math.sqrt(w2) / math.sqrt(k * k - m * m)
+    # bull: the slope of the profile term rises monotonically from -inf to +inf over [-c, c]
+    if m == 0.0:
+        return 0.0
+    lo, hi = -c, c
+    for _ in range(_BISECT):
+        mid = 0.5 * (lo + hi)
+        if _bull_slope(R, rc, mid, w2) < m:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@njit(cache=True, inline="always")
+def _interval(alpha, beta, lo, hi):
+    """x range where lo <= alpha x + beta <= hi (whole line when alpha is 0 and it holds)."""
+    if abs(alpha) < 1e-15:
+        if lo <= beta <= hi:
+            return -_BIG, _BIG
+        return _BIG, -_BIG
+    a = (lo - beta) / alpha
+    b = (hi - beta) / alpha
+    return (a, b) if a <= b else (b, a)
+
+
+@njit(cache=True, parallel=True)
+def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nbands, removed):
+    ny, nx = z.shape
+    n = P0.shape[0]
+    per = (ny + nbands - 1) // nbands
+    RR = R * R
+    for b in prange(nbands):
+        r0 = b * per
+        r1 = min(ny, r0 + per)
+        if r0 >= r1:
+            continue
+        for mi in range(n):
+            ax, ay, az = P0[mi, 0], P0[mi, 1], P0[mi, 2]
+            bx, by, bz = P1[mi, 0], P1[mi, 1], P1[mi, 2]
+            if min(az, bz) >= ztop:
+                continue
+            ylo = min(ay, by) - R
+            yhi = max(ay, by) + R
+            i0 = max(r0, int(math.ceil((ylo - y0) / dy - 0.5)))
+            i1 = min(r1 - 1, int(math.floor((yhi - y0) / dy - 0.5)))
+            if i0 > i1:
+                continue
+            ex, ey = bx - ax, by - ay
+            L = math.sqrt(ex * ex + ey * ey)
+            vertical = L <= 1e-9
+            ux = uy = m = 0.0
+            if not vertical:
+                ux, uy = ex / L, ey / L
+                m = (bz - az) / L
+            zmin_move = min(az, bz)
+            best = 0.0
+            for i in range(i0, i1 + 1):
+                yc = y0 + (i + 0.5) * dy
+                # x range of the capsule (discs at both ends plus the strip) on this row
+                xlo, xhi = _BIG, -_BIG
+                t = RR - (yc - ay) * (yc - ay)
+                if t >= 0.0:
+                    t = math.sqrt(t)
+                    xlo = min(xlo, ax - t)
+                    xhi = max(xhi, ax + t)
+                t = RR - (yc - by) * (yc - by)
+                if t >= 0.0:
+                    t = math.sqrt(t)
+                    xlo = min(xlo, bx - t)
+                    xhi = max(xhi, bx + t)
+                if not vertical:
+                    # s = (x - ax) ux + (yc - ay) uy in [0, L]; w = -(x - ax) uy + (yc - ay) ux in [-R, R]
+                    sa, sb = _interval(ux, (yc - ay) * uy - ax * ux, 0.0, L)
+                    wa, wb = _interval(-uy, (yc - ay) * ux + ax * uy, -R, R)
+                    a_ = max(sa, wa)
+                    b_ = min(sb, wb)
+                    if a_ <= b_:
+                        xlo = min(xlo, a_)
+                        xhi = max(xhi, b_)
+                if xlo > xhi:
+                    continue
+                j0 = max(0, int(math.ceil((xlo - x0) / dx - 0.5 - 1e-9)))
+                j1 = min(nx - 1, int(math.floor((xhi - x0) / dx - 0.5 + 1e-9)))
+                py = yc - ay
+                for j in range(j0, j1 + 1):
+                    xc = x0 + (j + 0.5) * dx
+                    px = xc - ax
+                    if vertical:
+                        r2 = px * px + py * py
+                        if r2 > RR:
+                            continue
+                        val = zmin_move + _profile(code, R, rc, k, math.sqrt(r2))
+                    else:
+                        s = px * ux + py * uy
+                        w = -px * uy + py * ux
+                        w2 = w * w
+                        if w2 > RR:
+                            continue
+                        c = math.sqrt(RR - w2)
+                        lo = max(0.0, s - c)
+                        hi = min(L, s + c)
+                        if lo > hi:
+                            continue
+                        sig = _stationary(code, R, rc, k, m, w2, c)
+                        tau = min(max(s - sig, lo), hi)
+                        ds = s - tau
+                        val = az + m * tau + _profile(code, R, rc, k, math.sqrt(ds * ds + w2))
+                    if val < zb:
+                        val = zb
+                    old = z[i, j]
+                    if val < old:
+                        z[i, j] = val
+                        last[i, j] = mi
+                        if old - val > best:
+                            best = old - val
+            if best > removed[b, mi]:
+                removed[b, mi] = best
+
+
+def _cutter_args(cutter: Cutter):
+    if not isinstance(cutter, Cutter):
+        raise InvalidInput(f"cutter must be a cam.cutters.Cutter (flat, ball, bull, vee), got {cutter!r}")
+    code, R, rc, half = cutter.params()
+    k = 1.0 / math.tan(half) if code == 3 else 0.0
+    return int(code), float(R), float(rc), float(k)
+
+
+def sweep_segments(hmap: HeightMap, starts, ends, cutter: Cutter, *, owner=None,
+                   n_owner: int | None = None):
+    """Cut straight segments ``starts[i] -> ends[i]`` ((N, 3) mm, tip positions) into ``hmap``.
+
+    Modifies ``hmap.z`` in place (and ``hmap.last_move``, created when missing, with the
+    owner index of the segment that last lowered each cell).
+
+    Parameters
+    ----------
+    owner : (N,) int, optional
+        Index reported for each segment (e.g. the G-code move it came from); default ``i``.
+    n_owner : int, optional
+        Length of the per-owner result; default ``owner.max() + 1``.
+
+    Returns
+    -------
+    removed : (n_owner,) float64
+        Deepest material removed by each owner (mm); 0 for moves that cut nothing.
+    """
+    P0 = np.ascontiguousarray(np.asarray(starts, dtype=np.float64).reshape(-1, 3))
+    P1 = np.ascontiguousarray(np.asarray(ends, dtype=np.float64).reshape(-1, 3))
+    if P0.shape != P1.shape:
+        raise InvalidInput(f"starts {P0.shape} and ends {P1.shape} differ in shape")
+    if not (np.all(np.isfinite(P0)) and np.all(np.isfinite(P1))):
+        raise InvalidInput("tool path has non-finite coordinates")
+    code, R, rc, k = _cutter_args(cutter)
+    n = len(P0)
+    own = np.arange(n) if owner is None else np.asarray(owner, dtype=np.int64).reshape(n)
+    n_owner = (int(own.max()) + 1 if n else 0) if n_owner is None else int(n_owner)
+    if hmap.last_move is None:
+        hmap.last_move = np.full(hmap.z.shape, -1, dtype=np.int32)
+    if n == 0:
+        return np.zeros(n_owner)
+    nbands = max(1, min(hmap.ny, 4 * get_num_threads()))
+    removed = np.zeros((nbands, n), dtype=np.float64)
+    seg_last = np.full(hmap.z.shape, -1, dtype=np.int64)
+    _sweep_kernel(hmap.z, seg_last, float(hmap.x0), float(hmap.y0), float(hmap.dx),
+                  float(hmap.dy), float(hmap.z_bottom), float(hmap.z_top), P0, P1, code, R, rc,
+                  k, nbands, removed)
+    hit = seg_last >= 0
+    hmap.last_move[hit] = own[seg_last[hit]]
+    per_seg = removed.max(axis=0)
+    out = np.zeros(n_owner)
+    np.maximum.at(out, own, per_seg)
+    return out
+
+
+def simulate(toolpath: Toolpath, cutter: Cutter, stock, *, resolution: float | None = None,
+             chord_tol: float | None = None) -> HeightMap:
+    """Simulate a tool path cutting a block of stock; return the machined height map.
+
+    Parameters
+    ----------
+    toolpath : cam.toolpath.Toolpath
+        The moves in mm (tip positions). Rapids cut too: the safety checks look for them.
+    cutter : cam.cutters.Cutter
+        Flat, ball, bull or vee; its exact profile is swept.
+    stock : sequence of 6 floats or HeightMap
+        ``x0, y0, z0, x1, y1, z1`` of the block (mm), or a height map from an earlier
+        simulation to continue from (copied, not modified; e.g. the next tool).
+    resolution : float
+        Cell size (mm); required with a box, must be omitted with a height map.
+    chord_tol : float, optional
+        Chord tolerance (mm) for cutting arcs as lines; default the smaller of
+        :data:`cam.tolerances.CHORD` and a hundredth of a cell.
+
+    Returns
+    -------
+    HeightMap
+        The stock after the cut, with ``last_move`` ((ny, nx), the index of the move that
+        last lowered each cell, -1 for untouched) and ``move_removed`` ((N,), the deepest
+        material each move removed, mm).
+
+    Raises
+    ------
+    InvalidInput
+        For a bad stock box or resolution, a cutter that is not a Cutter, or non-finite
+        coordinates.
+    """
+    if isinstance(stock, HeightMap):
+        if resolution is not None:
+            raise InvalidInput("resolution is fixed by the height map given as stock; omit it")
+        hmap = stock.copy()
+    else:
+        if resolution is None:
+            raise InvalidInput("resolution (mm) is required with a stock box")
+        hmap = HeightMap.from_stock(stock, resolution=resolution)
+    if not isinstance(toolpath, Toolpath):
+        raise InvalidInput(f"toolpath must be a cam.toolpath.Toolpath, got {type(toolpath).__name__}")
+    n = len(toolpath)
+    if chord_tol is None:
+        chord_tol = min(tolerances.CHORD, 0.01 * hmap.cell)
+    if n and np.any(toolpath.is_arc):
+        # source_line carries the owner move through linearize()
+        tagged = Toolpath.from_arrays(toolpath.start, toolpath.end, toolpath.kind, toolpath.feed,
+                                      toolpath.centre, plane=toolpath.plane,
+                                      source_line=np.arange(n, dtype=np.int32))
+        lin = tagged.linearize(chord_tol)
+        owner = lin.source_line.astype(np.int64)
+        starts, ends = lin.starts, lin.end
+    else:
+        starts, ends, owner = toolpath.starts, toolpath.end, np.arange(n)
+    # last_move indexes this tool path's moves; cells cut only by an earlier one read -1
+    hmap.last_move = np.full(hmap.z.shape, -1, dtype=np.int32)
+    hmap.move_removed = sweep_segments(hmap, starts, ends, cutter, owner=owner, n_owner=n)
+    log.debug("simulated %d moves (%d segments) on %d x %d cells", n, len(ends), hmap.nx, hmap.ny)
+    return hmap
