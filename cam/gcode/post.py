@@ -254,7 +254,7 @@ def emit(toolpath: Toolpath, *, post: str | Post = "grbl", units: str | Units = 
             state["tool"] = tool
         sp = float(tp.spindle[i])
         kind = int(tp.kind[i])
-        if sp != state["spindle"] and (kind != Motion.RAPID or sp == 0.0):
+        if sp != state["spindle"] and (kind != Motion.RAPID or sp == 0.0 or i in canned_moves):
             if sp == 0.0:
                 yield out("M5")
             else:
@@ -357,5 +357,6 @@ def _tool_change(p: Post, fmt: _Fmt, tool: int, tools: dict, safe_z: float, stat
         if p.max_line and len(text) > p.max_line:
             text = text[: p.max_line - 1] + ")"
         yield text
+        yield f"T{tool}"  # GRBL accepts and ignores T; it keeps the tool number in the file
         if not first:
             yield "M0"
