@@ -319,24 +319,27 @@ def plot_flat_pattern(png, layers, *, strain=None, title: str = "") -> Path:
 
 
 # ----------------------------------------------------------------------------- height map
-def deviation_colormap(tolerance: float, vmax: float):
+def deviation_colormap(tolerance: float, gouge_max: float, leftover_max: float):
     """Colour map and norm for a deviation map (stock - part, mm).
 
     Red for gouges (below ``-tolerance``), green inside ``±tolerance``, blue for leftover
-    stock (above ``+tolerance``); darker the farther from the part. Returns ``(cmap, norm)``
-    over ``[-vmax, vmax]``.
+    stock (above ``+tolerance``), darker the farther from the part. Each side has its own
+    scale (``gouge_max`` and ``leftover_max``, positive mm), so a 0.1 mm gouge stays dark red
+    next to 10 mm of leftover. Returns ``(cmap, norm)``.
     """
-    from matplotlib.colors import LinearSegmentedColormap, Normalize
+    from matplotlib.colors import LinearSegmentedColormap, TwoSlopeNorm
 
-    vmax = max(float(vmax), 1.5 * tolerance, 1e-6)
-    t = 0.5 * min(tolerance / vmax, 0.999)
-    lo, hi = 0.5 - t, 0.5 + t
+    tol = max(float(tolerance), 1e-9)
+    gmax = max(float(gouge_max), 2.0 * tol)
+    lmax = max(float(leftover_max), 2.0 * tol)
+    lo = 0.5 - 0.5 * tol / gmax
+    hi = 0.5 + 0.5 * tol / lmax
     stops = [(0.0, (0.45, 0.0, 0.0)), (lo, (1.0, 0.45, 0.4)), (lo + 1e-6, (0.55, 0.85, 0.45)),
              (0.5, (0.3, 0.75, 0.3)), (hi - 1e-6, (0.55, 0.85, 0.45)), (hi, (0.55, 0.75, 1.0)),
              (1.0, (0.0, 0.1, 0.55))]
-    cmap = LinearSegmentedColormap.from_list("chipload_deviation", stops, N=1024)
+    cmap = LinearSegmentedColormap.from_list("chipload_deviation", stops, N=4096)
     cmap.set_bad((0.8, 0.8, 0.8))
-    return cmap, Normalize(-vmax, vmax)
+    return cmap, TwoSlopeNorm(vcenter=0.0, vmin=-gmax, vmax=lmax)
 
 
 def plot_heightmap(png, z, *, extent, deviation=None, tolerance=None, toolpath=None,
@@ -398,9 +401,9 @@ def plot_heightmap(png, z, *, extent, deviation=None, tolerance=None, toolpath=N
         if dev.shape != z.shape:
             raise ValueError(f"deviation has shape {dev.shape}, the height map {z.shape}")
         dfin = dev[np.isfinite(dev)]
-        vmax = float(np.percentile(np.abs(dfin), 99.5)) if len(dfin) else 1.0
-        vmax = max(vmax, float(np.max(np.abs(dfin))) if len(dfin) and np.any(dfin < -tol) else 0.0)
-        cmap, norm = deviation_colormap(tol, vmax)
+        gmax = max(0.0, -float(dfin.min())) if len(dfin) else 0.0
+        lmax = max(0.0, float(dfin.max())) if len(dfin) else 0.0
+        cmap, norm = deviation_colormap(tol, gmax, lmax)
         values, label = dev, "stock − part (mm): red gouge, green within ±tol, blue leftover"
     else:
         cmap = colormaps["viridis"].copy()
@@ -418,7 +421,12 @@ def plot_heightmap(png, z, *, extent, deviation=None, tolerance=None, toolpath=N
     from matplotlib.cm import ScalarMappable
 
     sm = ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=ax, label=label, shrink=0.85)
+    cbar = fig.colorbar(sm, ax=ax, label=label, shrink=0.85)
+    if deviation is not None:
+        # a two-slope scale gets automatic ticks on one side only; name the meaningful values
+        ticks = sorted({norm.vmin, 0.5 * norm.vmin, -tol, tol, 0.5 * norm.vmax, norm.vmax})
+        cbar.set_ticks(ticks)
+        cbar.set_ticklabels([f"{t:.3g}" for t in ticks])
     if toolpath is not None and len(toolpath):
         starts, ends, rapid = _segments(toolpath, chord_tol)
         _draw_path_xy(ax, starts, ends, rapid, feed_colour="black", feed_width=0.3, alpha=0.5)

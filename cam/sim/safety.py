@@ -1,0 +1,150 @@
+"""Safety checks on a simulated tool path.
+
+* ``rapid_cut``: a rapid (G0) that removed material - the machine moves at full speed
+  through the stock;
+* ``plunge``: a flat end mill descending steeper than ``plunge_angle`` into material that
+  was not cut yet (a non-centre-cutting end mill breaks; even a centre-cutting one clogs);
+* ``outside_envelope``: a tool-tip position outside the machine's work envelope.
+
+The first two use the per-move material removal that :func:`cam.sim.sweep.simulate`
+records in :attr:`HeightMap.move_removed`, measured against the stock as it was when the
+move started, so a plunge into a pocket already cleared is not flagged.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from cam.cutters import Cutter, Flat
+from cam.errors import InvalidInput
+from cam.sim.heightmap import HeightMap, parse_box
+from cam.toolpath import Toolpath
+
+__all__ = ["SafetyIssue", "check_safety", "ISSUE_KINDS"]
+
+ISSUE_KINDS = ("rapid_cut", "plunge", "outside_envelope")
+
+
+@dataclass(frozen=True)
+class SafetyIssue:
+    """One move that fails a safety check.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`ISSUE_KINDS`.
+    move : int
+        Index of the move in the tool path.
+    line : int
+        Its G-code line (-1 when unknown).
+    depth : float
+        Material removed by the move (mm) for ``rapid_cut`` / ``plunge``; the distance
+        outside the envelope for ``outside_envelope``.
+    start, end : tuple of 3 floats
+        The move's end points (mm).
+    """
+
+    kind: str
+    move: int
+    line: int
+    depth: float
+    start: tuple
+    end: tuple
+
+    def describe(self) -> str:
+        src = f"line {self.line}" if self.line >= 0 else f"move {self.move}"
+        e = self.end
+        what = {"rapid_cut": f"rapid move cuts {self.depth:.3f} mm of material",
+                "plunge": f"flat end mill plunges {self.depth:.3f} mm into uncut stock",
+                "outside_envelope": f"move leaves the machine envelope by {self.depth:.3f} mm"}[self.kind]
+        return f"{src}: {what} (to X{e[0]:.3f} Y{e[1]:.3f} Z{e[2]:.3f})"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _issue(kind, i, tp, depth, starts):
+    return SafetyIssue(kind, int(i), int(tp.source_line[i]), float(depth),
+                       tuple(float(v) for v in starts[i]), tuple(float(v) for v in tp.end[i]))
+
+
+def check_safety(toolpath: Toolpath, stock: HeightMap, cutter: Cutter, *, tolerance: float = 0.01,
+                 envelope=None, plunge_angle: float = 45.0, chord_tol: float = 1e-3) -> list:
+    """Find rapids through material, flat-end-mill plunges into uncut stock, moves off-limits.
+
+    Parameters
+    ----------
+    toolpath : Toolpath
+        The simulated path.
+    stock : HeightMap
+        The result of ``simulate(toolpath, cutter, ...)``: its ``move_removed`` must match
+        the path.
+    cutter : Cutter
+        Plunges are checked for :class:`~cam.cutters.Flat` cutters only.
+    tolerance : float
+        Material removal up to this depth (mm) does not count (touching the surface).
+    envelope : sequence of 6 floats or str, optional
+        Work envelope ``x0, y0, z0, x1, y1, z1`` in work coordinates (mm); not checked when
+        omitted.
+    plunge_angle : float
+        A descending feed move steeper than this angle from the horizontal (degrees) is a
+        plunge.
+    chord_tol : float
+        Chord tolerance (mm) for testing arcs against the envelope.
+
+    Returns
+    -------
+    list of SafetyIssue
+        In program order within each kind: rapid cuts, plunges, envelope violations.
+
+    Raises
+    ------
+    InvalidInput
+        When ``stock`` was not simulated from this path, or for bad parameters.
+    """
+    n = len(toolpath)
+    if stock.move_removed is None or len(stock.move_removed) != n:
+        raise InvalidInput("stock height map was not simulated from this tool path "
+                           "(move_removed missing or of another length)")
+    tol = float(tolerance)
+    if not (math.isfinite(tol) and tol >= 0):
+        raise InvalidInput(f"tolerance must be a non-negative length in mm, got {tolerance!r}")
+    ang = float(plunge_angle)
+    if not (0.0 < ang <= 90.0):
+        raise InvalidInput(f"plunge angle must be in (0, 90] degrees, got {plunge_angle!r}")
+    issues: list[SafetyIssue] = []
+    if n == 0:
+        return issues
+    removed = stock.move_removed
+    starts = toolpath.starts
+    rapid = toolpath.is_rapid
+    for i in np.flatnonzero(rapid & (removed > tol)):
+        issues.append(_issue("rapid_cut", i, toolpath, removed[i], starts))
+    if isinstance(cutter, Flat):
+        d = toolpath.end - starts
+        horiz = np.hypot(d[:, 0], d[:, 1])
+        # straight feeds only: an arc's chord says nothing about its slope, and a helix is a ramp
+        steep = (~rapid) & (~toolpath.is_arc) & (d[:, 2] < 0) & \
+            (-d[:, 2] > horiz * math.tan(math.radians(ang)) - 1e-12)
+        for i in np.flatnonzero(steep & (removed > tol)):
+            issues.append(_issue("plunge", i, toolpath, removed[i], starts))
+    if envelope is not None:
+        box = np.asarray(parse_box(envelope, name="envelope"))
+        tagged = Toolpath.from_arrays(toolpath.start, toolpath.end, toolpath.kind, toolpath.feed,
+                                      toolpath.centre, plane=toolpath.plane,
+                                      source_line=np.arange(n, dtype=np.int32))
+        lin = tagged.linearize(chord_tol)
+        owner = lin.source_line
+        below = np.maximum(box[:3] - lin.end, 0.0).max(axis=1)
+        above = np.maximum(lin.end - box[3:], 0.0).max(axis=1)
+        out = np.maximum(below, above)
+        first_out = np.maximum(box[:3] - toolpath.start, 0).max() + np.maximum(toolpath.start - box[3:], 0).max()
+        worst = np.zeros(n)
+        np.maximum.at(worst, owner, out)
+        if first_out > 1e-9 and n:
+            worst[0] = max(worst[0], first_out)
+        for i in np.flatnonzero(worst > 1e-9):
+            issues.append(_issue("outside_envelope", i, toolpath, worst[i], starts))
+    return issues
