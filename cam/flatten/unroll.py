@@ -123,26 +123,36 @@ class StripUnfold:
         return np.concatenate([self.a, self.b])
 
 
-def _place(p0, p1, d0, d1, side):
-    """Flat position of a point at distances d0 from p0 and d1 from p1, on the given side."""
+def _place(p0, p1, p03, p13, q3, away=()):
+    """Lay the 3D triangle (p03, p13, q3) flat on the placed edge p0-p1, opposite ``away``.
+
+    Local coordinates come from dot and cross products (not the law of cosines), so nearly
+    flat triangles keep full precision.
+    """
+    e3 = p13 - p03
+    L = float(np.linalg.norm(e3))
+    w = q3 - p03
+    x = float(w @ e3) / L
+    y = float(np.linalg.norm(np.cross(e3, w))) / L
     e = p1 - p0
-    L = math.hypot(e[0], e[1])
-    x = (d0 * d0 - d1 * d1 + L * L) / (2.0 * L)
-    y2 = d0 * d0 - x * x
-    y = math.sqrt(y2) if y2 > 0 else 0.0
-    ex = e / L
+    ex = e / math.hypot(e[0], e[1])
     ey = np.array([-ex[1], ex[0]])
+    side = -1.0
+    for q in away:
+        h = float((q - p0) @ ey)
+        if abs(h) > 1e-12 * L:
+            side = -math.copysign(1.0, h)
+            break
     return p0 + x * ex + side * y * ey
 
 
 def unfold_strip(a3, b3) -> StripUnfold:
     """Unfold a ruled strip given by two (n, 3) polylines whose rows are the ruling ends.
 
-    Each quad ``a[i], a[i+1], b[i+1], b[i]`` is split along ``a[i+1]-b[i]`` and its triangles
-    are laid down one after the other keeping all their edge lengths, so the lengths along
-    both boundaries and along every ruling are exact by construction. The strain reported is
-    that of the quad's other diagonal (``a[i]-b[i+1]``), which only a planar (developable) quad
-    keeps.
+    Each quad ``a[i], a[i+1], b[i+1], b[i]`` is split along ``a[i+1]-b[i]`` and its triangles are laid down one after the other keeping all
+    their edge lengths, so the lengths along both boundaries and along every ruling are exact
+    by construction. The strain reported is that of the quad's other diagonal, which only a
+    planar (developable) quad keeps.
 
     Raises
     ------
@@ -168,12 +178,12 @@ def unfold_strip(a3, b3) -> StripUnfold:
         return float(np.linalg.norm(p - q))
 
     for i in range(n - 1):
-        # triangle (a_i, b_i, a_{i+1}) then (a_{i+1}, b_i, b_{i+1}); both on the far side of the
-        # previous ruling, i.e. on the left of a_i -> b_i for a counter-clockwise layout
-        a2[i + 1] = _place(a2[i], b2[i], d(a3[i], a3[i + 1]), d(b3[i], a3[i + 1]), -1.0)
-        b2[i + 1] = _place(a2[i + 1], b2[i], d(a3[i + 1], b3[i + 1]), d(b3[i], b3[i + 1]), -1.0)
-        tris.append((i, n + i, i + 1))
-        tris.append((i + 1, n + i, n + i + 1))
-        d3 = d(a3[i], b3[i + 1])
+        ai, bi, aj, bj = a3[i], b3[i], a3[i + 1], b3[i + 1]
+        # (a_i, b_i, a_j) beyond the previous ruling, then (a_j, b_i, b_j) across a_j-b_i
+        behind = (b2[i - 1], a2[i - 1]) if i > 0 else ()
+        a2[i + 1] = _place(a2[i], b2[i], ai, bi, aj, behind)
+        b2[i + 1] = _place(a2[i + 1], b2[i], aj, bi, bj, (a2[i],) + behind)
+        tris += [(i, n + i, i + 1), (i + 1, n + i, n + i + 1)]
+        d3 = d(ai, bj)
         strain[i] = (d(a2[i], b2[i + 1]) - d3) / d3 if d3 > 0 else 0.0
     return StripUnfold(a2, b2, np.array(tris, dtype=np.int64), strain)
