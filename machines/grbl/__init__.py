@@ -1,0 +1,1 @@
+"""GRBL 1.1 protocol: message parsing, code tables, real-time bytes."""

@@ -1,0 +1,582 @@
+"""Streaming a G-code program to a GRBL 1.1 controller without losing a line.
+
+- :func:`prepare_program` cleans every line (comments, whitespace) and checks it against the
+  controller's line buffer *before* anything is sent.
+- :class:`Streamer` sends by character counting (default: as many lines as fit in the
+  receive buffer, less one byte) or send-response (one line at a time), and switches to one
+  at a time around EEPROM-writing commands (``$x=``, ``$N``, ``$RST=``, ``$I=``, ``G10 L2/L20``,
+  ``G28.1``, ``G30.1``) whatever the protocol.
+- A reader thread parses every incoming line; status is polled at most at 5 Hz; every line
+  sent and every line received goes into the log with a timestamp.
+- Faults stop the stream with a specific :class:`~machines.errors.MachineError` that carries
+  the last acknowledged line and the line to resume from; see :meth:`Streamer.stream`.
+"""
+from __future__ import annotations
+
+import enum
+import json
+import logging
+import re
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Sequence
+
+import serial
+
+from machines.errors import (AlarmError, ControllerError, Interrupted, MachineError, PortLost,
+                             ProgramRejected, ResponseTimeout, StreamAborted)
+from machines.grbl import protocol as P
+from machines.ports import LineReader
+
+log = logging.getLogger(__name__)
+
+RT_STATUS = P.realtime("status")
+RT_HOLD = P.realtime("feed_hold")
+RT_RESET = P.realtime("soft_reset")
+
+#: commands that write EEPROM: a real AVR stops receiving while it writes, so nothing may follow
+_EEPROM_RE = re.compile(r"^(\$\d+=|\$N\d*=|\$RST=|\$I=)|G10(?=[^G]*L20?(?![\d.]))|G28\.1(?!\d)|G30\.1(?!\d)")
+_COMMENT_RE = re.compile(r"\([^)]*\)")
+
+
+class Protocol(enum.Enum):
+    """How many lines may be in flight: ``char-count`` (fill the buffer) or ``send-response``."""
+
+    CHAR_COUNT = "char-count"
+    SEND_RESPONSE = "send-response"
+
+    @classmethod
+    def parse(cls, v: "Protocol | str") -> "Protocol":
+        if isinstance(v, cls):
+            return v
+        try:
+            return cls(str(v).lower().replace("_", "-"))
+        except ValueError:
+            raise ValueError(f"protocol {v!r}; valid: {', '.join(p.value for p in cls)}") from None
+
+
+class OnError(enum.Enum):
+    """What an ``error:N`` does: ``stop`` the job (feed hold, report) or ``continue``."""
+
+    STOP = "stop"
+    CONTINUE = "continue"
+
+    @classmethod
+    def parse(cls, v: "OnError | str") -> "OnError":
+        if isinstance(v, cls):
+            return v
+        try:
+            return cls(str(v).lower())
+        except ValueError:
+            raise ValueError(f"on-error {v!r}; valid: {', '.join(p.value for p in cls)}") from None
+
+
+# ---------------------------------------------------------------------- program
+@dataclass(frozen=True)
+class ProgramLine:
+    """One line to send: its 1-based number in the source file and the cleaned text."""
+
+    line_no: int
+    text: str
+
+    @property
+    def nbytes(self) -> int:
+        return len(self.text) + 1     # the newline counts in the receive buffer
+
+    @property
+    def eeprom(self) -> bool:
+        return bool(_EEPROM_RE.search(self.text))
+
+
+def clean_line(raw: str) -> str:
+    """Strip ``(...)`` and ``;`` comments, all whitespace and a lone ``%``; upper-case letters."""
+    s = _COMMENT_RE.sub("", raw)
+    s = s.split(";", 1)[0]
+    if "(" in s:
+        s = s.split("(", 1)[0]
+    s = "".join(s.split())
+    if s == "%":
+        return ""
+    return s.upper() if not s.startswith("$") or s[:2].upper() in ("$J", "$H", "$X", "$C", "$G", "$I", "$N") \
+        or s.startswith("$$") else s
+
+
+def prepare_program(lines: Iterable[str], *, line_chars: int = 80, first_line: int = 1,
+                    path: str | None = None) -> list[ProgramLine]:
+    """Clean lines and check them against the controller's line buffer.
+
+    Parameters
+    ----------
+    lines : iterable of str
+        Source lines (line ends are stripped).
+    line_chars : int
+        The controller's line buffer (GRBL: 80); a cleaned line plus its newline must fit.
+    first_line : int
+        Source number of the first line given.
+
+    Returns
+    -------
+    list of ProgramLine
+        Lines left after cleaning (empty ones are dropped, their numbers kept on the rest).
+
+    Raises
+    ------
+    ProgramRejected
+        A line is too long, holds a character GRBL would take as a real-time command
+        (``? ! ~`` or a byte >= 0x80), or is not ASCII. Raised before anything is sent.
+    """
+    out = []
+    limit = line_chars - 1
+    for i, raw in enumerate(lines):
+        n = first_line + i
+        raw = raw.rstrip("\r\n")
+        text = clean_line(raw)
+        if not text:
+            continue
+        if not text.isascii() or any(c in "?!~" or ord(c) < 0x20 for c in text):
+            raise ProgramRejected(f"{text[:40]!r} holds a real-time or non-ASCII character", line=n,
+                                  path=path)
+        if len(text) > limit:
+            raise ProgramRejected(f"{len(text)} characters after cleaning; the controller takes at most "
+                                  f"{limit}", line=n, path=path)
+        out.append(ProgramLine(n, text))
+    return out
+
+
+# ---------------------------------------------------------------------- result and log
+@dataclass
+class StreamResult:
+    """What happened: counts, timings, errors that were let through (``--on-error continue``)."""
+
+    lines_total: int
+    lines_acked: int = 0
+    bytes_sent: int = 0
+    errors: list = field(default_factory=list)   # (line_no, code, text)
+    seconds: float = 0.0
+    max_in_flight_bytes: int = 0
+    status_polls: int = 0
+    garbage_lines: int = 0
+    last_status: P.Status | None = None
+
+    @property
+    def bytes_per_second(self) -> float:
+        return self.bytes_sent / self.seconds if self.seconds > 0 else 0.0
+
+
+class StreamLog:
+    """Every line sent and every line received, with timestamps (seconds from the start)."""
+
+    def __init__(self, clock=time.monotonic):
+        self.clock = clock
+        self.t0 = clock()
+        self.events: list[dict] = []
+        self._lock = threading.Lock()
+
+    def add(self, direction: str, text: str, *, line: int | None = None, kind: str | None = None,
+            t: float | None = None) -> None:
+        ev = {"t": round((t if t is not None else self.clock()) - self.t0, 6), "dir": direction, "text": text}
+        if line is not None:
+            ev["line"] = line
+        if kind is not None:
+            ev["kind"] = kind
+        with self._lock:
+            self.events.append(ev)
+
+    def sent_lines(self) -> list[int]:
+        return [e["line"] for e in self.events if e["dir"] == "tx" and e.get("kind") == "line"]
+
+    def acked_lines(self) -> list[int]:
+        return [e["line"] for e in self.events if e["dir"] == "rx" and e.get("kind") in ("ok", "error")]
+
+    def write(self, dest, *, meta: dict | None = None) -> None:
+        """Write the log as one JSON object (atomically: temp file + rename)."""
+        from cam.atomic import atomic_open
+
+        with atomic_open(dest, "w", encoding="utf-8") as fh:
+            json.dump({"meta": meta or {}, "events": self.events}, fh, indent=None, separators=(",", ":"))
+            fh.write("\n")
+
+
+# ---------------------------------------------------------------------- streamer
+@dataclass
+class _InFlight:
+    pline: ProgramLine
+    t_sent: float
+
+
+class Streamer:
+    """Send prepared lines to a connected controller.
+
+    Parameters
+    ----------
+    port : serial.SerialBase
+        Open port, after :func:`machines.ports.connect`.
+    rx_bytes : int
+        The controller's receive buffer; character counting keeps ``rx_bytes - 1`` in flight.
+    protocol : Protocol or str
+        ``char-count`` (default) or ``send-response``.
+    on_error : OnError or str
+        ``stop`` (default) or ``continue``.
+    timeout : float
+        Seconds without any byte from the controller while lines are outstanding (or while
+        waiting for the end of the job) before :class:`ResponseTimeout`. Status polls keep a
+        live controller talking, so a long move does not time out.
+    status_hz : float
+        Status polling rate, capped at 5 Hz.
+    progress : callable, optional
+        ``progress(acked, total, status)``, called at most 10 times a second from the
+        sending thread (a KeyboardInterrupt raised in it is handled like Ctrl-C).
+    log : StreamLog, optional
+        Receives every event.
+    wait_idle : bool
+        After the last ``ok``, wait until the controller reports Idle (the job has run).
+    hold_timeout : float
+        Seconds to wait for ``Hold:0`` after a feed hold, before the soft reset.
+    url : str
+        Port name for messages.
+    """
+
+    def __init__(self, port, *, rx_bytes: int = 128, protocol: Protocol | str = Protocol.CHAR_COUNT,
+                 on_error: OnError | str = OnError.STOP, timeout: float = 30.0, status_hz: float = 5.0,
+                 progress: Callable | None = None, log: StreamLog | None = None, wait_idle: bool = True,
+                 hold_timeout: float = 10.0, url: str = ""):
+        self.port = port
+        self.limit = rx_bytes - 1
+        self.protocol = Protocol.parse(protocol)
+        self.on_error = OnError.parse(on_error)
+        if not timeout > 0:
+            raise ValueError(f"timeout must be positive, got {timeout}")
+        self.timeout = float(timeout)
+        self.status_interval = 1.0 / min(max(status_hz, 0.1), 5.0)
+        self.progress = progress
+        self.log = log or StreamLog()
+        self.wait_idle = wait_idle
+        self.hold_timeout = hold_timeout
+        self.url = url
+        self._cond = threading.Condition()
+        self._inflight: deque[_InFlight] = deque()
+        self._inflight_bytes = 0
+        self._fault: MachineError | None = None
+        self._port_error: Exception | None = None
+        self._expect_banner = 0
+        self._banners = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last_rx = time.monotonic()
+        self._status: P.Status | None = None
+        self._status_seq = 0
+        self._wco = None
+        self._acked: list[ProgramLine] = []
+        self._result: StreamResult | None = None
+        self._write_lock = threading.Lock()
+        self.reader = LineReader(port)
+
+    # ------------------------------------------------------------------ reader thread
+    def _start_reader(self) -> None:
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._reader_loop, name="grbl-reader", daemon=True)
+        self._thread.start()
+
+    def _stop_reader(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    def _reader_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msgs = self.reader.poll()
+            except (serial.SerialException, OSError) as e:
+                with self._cond:
+                    self._port_error = e
+                    self._cond.notify_all()
+                return
+            if not msgs:
+                continue
+            now = time.monotonic()
+            with self._cond:
+                self._last_rx = now
+                for raw, msg in msgs:
+                    self._on_message(raw, msg, now)
+                self._cond.notify_all()
+
+    def _on_message(self, raw: str, msg: P.Message, now: float) -> None:
+        res = self._result
+        if isinstance(msg, (P.Ok, P.Error)):
+            if not self._inflight:
+                self.log.add("rx", raw, kind="unsolicited", t=now)
+                log.warning("response %r with no line outstanding", raw)
+                return
+            item = self._inflight.popleft()
+            self._inflight_bytes -= item.pline.nbytes
+            pl = item.pline
+            self._acked.append(pl)
+            if res is not None:
+                res.lines_acked += 1
+            if isinstance(msg, P.Ok):
+                self.log.add("rx", "ok", line=pl.line_no, kind="ok", t=now)
+                return
+            self.log.add("rx", raw, line=pl.line_no, kind="error", t=now)
+            if res is not None:
+                res.errors.append((pl.line_no, msg.code, msg.text))
+            if self.on_error is OnError.STOP and self._fault is None:
+                self._send_rt(RT_HOLD)
+                self._fault = ControllerError(
+                    f"line {pl.line_no}: error:{msg.code} {msg.text} (sent: {pl.text})",
+                    code=msg.code, line=pl.line_no, path=self.url)
+            return
+        if isinstance(msg, P.Status):
+            self.log.add("rx", raw, kind="status", t=now)
+            if msg.wco is not None:
+                self._wco = msg.wco
+            self._status = P.with_work_position(msg, self._wco)
+            self._status_seq += 1
+            return
+        if isinstance(msg, P.Alarm):
+            self.log.add("rx", raw, kind="alarm", t=now)
+            if self._fault is None or not isinstance(self._fault, AlarmError):
+                self._fault = AlarmError(f"ALARM:{msg.code} {msg.text}", code=msg.code, path=self.url)
+            return
+        if isinstance(msg, P.Banner):
+            self.log.add("rx", raw, kind="banner", t=now)
+            self._banners += 1
+            if self._expect_banner > 0:
+                self._expect_banner -= 1
+            elif self._fault is None:
+                self._fault = StreamAborted("the controller reset itself during the job (its banner "
+                                            "arrived unexpectedly); the planner and buffers were lost",
+                                            path=self.url)
+            return
+        if isinstance(msg, P.Unknown):
+            self.log.add("rx", raw, kind="garbage", t=now)
+            if res is not None:
+                res.garbage_lines += 1
+            return
+        self.log.add("rx", raw, kind=type(msg).__name__.lower(), t=now)
+
+    # ------------------------------------------------------------------ writing
+    def _send_rt(self, b: bytes) -> None:
+        try:
+            with self._write_lock:
+                self.port.write(b)
+        except (serial.SerialException, OSError) as e:
+            self._port_error = e
+            return
+        self.log.add("tx", f"0x{b[0]:02x}", kind="realtime")
+
+    def _send_line(self, pl: ProgramLine) -> None:
+        data = pl.text.encode("ascii") + b"\n"
+        self._inflight.append(_InFlight(pl, time.monotonic()))
+        self._inflight_bytes += pl.nbytes
+        self.log.add("tx", pl.text, line=pl.line_no, kind="line")
+        with self._write_lock:
+            self.port.write(data)
+
+    # ------------------------------------------------------------------ main loop
+    def stream(self, program: Sequence[ProgramLine]) -> StreamResult:
+        """Send every line and wait for every answer.
+
+        Returns
+        -------
+        StreamResult
+
+        Raises
+        ------
+        ControllerError
+            ``error:N`` with ``on_error="stop"``: feed hold, wait for ``Hold:0``, soft reset.
+        AlarmError
+            ``ALARM:N`` arrived (the controller has stopped by itself).
+        StreamAborted
+            The controller printed its banner (it reset) in the middle of the job.
+        ResponseTimeout
+            Nothing at all came back for ``timeout`` seconds.
+        PortLost
+            The port failed (the message names the line to resume from).
+        Interrupted
+            KeyboardInterrupt: feed hold, wait for ``Hold:0``, soft reset.
+        """
+        res = StreamResult(lines_total=len(program))
+        self._result = res
+        self._acked = []
+        t0 = time.monotonic()
+        self._start_reader()
+        try:
+            self._loop(program, res)
+        except KeyboardInterrupt:
+            self._halt(reason="interrupted")
+            raise self._decorate(Interrupted("interrupted (Ctrl-C): feed hold, then soft reset; "
+                                             "machine position kept", path=self.url), program) from None
+        except MachineError as e:
+            raise self._decorate(e, program) from None
+        finally:
+            self._stop_reader()
+            res.seconds = time.monotonic() - t0
+            res.last_status = self._status
+        return res
+
+    def _decorate(self, e: MachineError, program) -> MachineError:
+        """Attach the last acknowledged line and the resume line to a fault."""
+        done = len(self._acked)
+        last = self._acked[-1].line_no if self._acked else 0
+        resume = program[done].line_no if done < len(program) else None
+        # after an error the failing line is where to pick up (once fixed)
+        if isinstance(e, ControllerError) and e.line is not None:
+            resume = e.line
+        e.last_acked = last
+        e.resume_line = resume
+        if not isinstance(e, ControllerError) and not isinstance(e, ProgramRejected):
+            extra = f"; last acknowledged line {last}" if last else "; no line was acknowledged"
+            msg = str(e) + extra
+            e.args = (msg,)
+        return e
+
+    def _raise_fault(self) -> None:
+        if self._port_error is not None:
+            raise PortLost(f"port lost: {self._port_error}", path=self.url)
+        f = self._fault
+        if f is None:
+            return
+        if isinstance(f, ControllerError):
+            self._halt(reason="error")
+        raise f
+
+    def _loop(self, program: Sequence[ProgramLine], res: StreamResult) -> None:
+        n = len(program)
+        i = 0
+        next_status = time.monotonic()
+        next_progress = 0.0
+        one_at_a_time = self.protocol is Protocol.SEND_RESPONSE
+        while True:
+            now = time.monotonic()
+            with self._cond:
+                self._raise_fault()
+                if i < n:
+                    pl = program[i]
+                    need = pl.nbytes
+                    solo = one_at_a_time or pl.eeprom or (self._inflight and self._inflight[-1].pline.eeprom)
+                    fits = (not self._inflight) if solo else (self._inflight_bytes + need <= self.limit)
+                    if fits:
+                        try:
+                            self._send_line(pl)
+                        except (serial.SerialException, OSError) as e:
+                            self._port_error = e
+                            self._raise_fault()
+                        res.bytes_sent += need
+                        if self._inflight_bytes > res.max_in_flight_bytes:
+                            res.max_in_flight_bytes = self._inflight_bytes
+                        i += 1
+                        if i < n and now < next_status:
+                            continue
+                elif not self._inflight:
+                    break
+                # nothing can be sent: wait for an answer (or the next status poll)
+                if self._inflight:
+                    quiet = now - max(self._last_rx, self._inflight[0].t_sent)
+                    if quiet > self.timeout:
+                        raise ResponseTimeout(f"no answer for {self.timeout:g} s (line "
+                                              f"{self._inflight[0].pline.line_no} outstanding)", path=self.url)
+                wait = min(max(next_status - now, 0.0), 0.05)
+                if i >= n or not fits:
+                    self._cond.wait(wait if wait > 0 else 0.001)
+            now = time.monotonic()
+            if now >= next_status:
+                self._send_rt(RT_STATUS)
+                res.status_polls += 1
+                next_status = now + self.status_interval
+            if self.progress is not None and now >= next_progress:
+                next_progress = now + 0.1
+                self.progress(len(self._acked), n, self._status)
+        if self.progress is not None:
+            self.progress(len(self._acked), n, self._status)
+        if self.wait_idle:
+            self._wait_state(lambda st: st.state in ("Idle", "Check"), self.timeout, liveness=True)
+
+    def _wait_state(self, pred, timeout: float, *, liveness: bool) -> P.Status | None:
+        """Poll status until ``pred(status)``; liveness: time out only when the controller is silent."""
+        start = time.monotonic()
+        seq0 = self._status_seq
+        next_status = 0.0
+        while True:
+            now = time.monotonic()
+            with self._cond:
+                self._raise_fault()
+                st = self._status
+                if st is not None and self._status_seq > seq0 and pred(st):
+                    return st
+                ref = max(self._last_rx, start) if liveness else start
+                if now - ref > timeout:
+                    raise ResponseTimeout(f"controller silent for {timeout:g} s while waiting for the "
+                                          "end of the job", path=self.url)
+            if now >= next_status:
+                self._send_rt(RT_STATUS)
+                next_status = now + self.status_interval
+            with self._cond:
+                self._cond.wait(0.02)
+
+    def _halt(self, *, reason: str) -> None:
+        """Feed hold, wait for ``Hold:0`` (or Idle), soft reset, wait for the banner."""
+        saved_fault = self._fault
+        self._fault = None
+        try:
+            self._send_rt(RT_HOLD)
+            try:
+                self._wait_state(lambda st: (st.state == "Hold" and st.substate == 0) or st.state == "Idle",
+                                 self.hold_timeout, liveness=False)
+            except MachineError as e:
+                log.warning("no Hold:0 after the feed hold (%s); resetting anyway", e)
+            self._fault = None
+            with self._cond:
+                self._expect_banner += 1
+            self._send_rt(RT_RESET)
+            deadline = time.monotonic() + min(self.hold_timeout, 5.0)
+            banners = self._banners
+            while time.monotonic() < deadline and self._banners == banners and self._port_error is None:
+                with self._cond:
+                    self._cond.wait(0.02)
+            with self._cond:
+                lost = list(self._inflight)
+                self._inflight.clear()
+                self._inflight_bytes = 0
+            for item in lost:
+                self.log.add("info", "discarded by the soft reset (never acknowledged)",
+                             line=item.pline.line_no, kind="unacked")
+            self.log.add("info", f"halted ({reason}): feed hold, soft reset", kind="halt")
+        finally:
+            self._fault = saved_fault
+
+    # ------------------------------------------------------------------ check mode
+    def check(self, program: Sequence[ProgramLine]) -> StreamResult:
+        """Run the program through ``$C`` check mode and leave check mode again.
+
+        Raises
+        ------
+        CheckFailed
+            The controller rejected lines; the message lists the first ones.
+        """
+        from machines.errors import CheckFailed
+
+        saved = self.on_error, self.wait_idle
+        self.on_error, self.wait_idle = OnError.CONTINUE, False
+        toggle = ProgramLine(0, "$C")
+        try:
+            res = self.stream([toggle, *program, toggle])
+        finally:
+            self.on_error, self.wait_idle = saved
+        # leaving check mode soft-resets the controller: expect (and wait for) its banner
+        errors = [e for e in res.errors if e[0] != 0]
+        if [e for e in res.errors if e[0] == 0]:
+            raise CheckFailed("the controller refused check mode ($C); is it idle?", path=self.url)
+        if errors:
+            first = "; ".join(f"line {ln}: error:{c} {t}" for ln, c, t in errors[:3])
+            more = f" (+{len(errors) - 3} more)" if len(errors) > 3 else ""
+            raise CheckFailed(f"check mode found {len(errors)} bad line(s): {first}{more}", code=errors[0][1],
+                              line=errors[0][0], path=self.url)
+        return res
+
+    def expect_banner(self) -> None:
+        """The next banner is expected (e.g. after leaving check mode)."""
+        with self._cond:
+            self._expect_banner += 1
