@@ -128,6 +128,15 @@ def _scan(x, y, run, tol, min_seg, max_sweep, r_min, r_max):
                     else:
                         hi = mid
                 good = lo
+            # A tail shorter than an arc would stay lines (a closed circle's last segment):
+            # give it segments from this arc when both pieces still fit.
+            rem = e - (s + good)
+            if 0 < rem < min_seg and good - (min_seg - rem) >= min_seg:
+                cut = good - (min_seg - rem)
+                ok1, c1x, c1y, c1ccw = _fits(x, y, s, s + cut, tol, max_sweep, r_min, r_max)
+                ok2, _, _, _ = _fits(x, y, s + cut, e, tol, max_sweep, r_min, r_max)
+                if ok1 and ok2:
+                    good, bcx, bcy, bccw = cut, c1x, c1y, c1ccw
             first[na] = s
             last[na] = s + good - 1
             cxs[na] = bcx

@@ -277,7 +277,8 @@ def estimate(toolpath: Toolpath, *, max_rate=GRBL_DEFAULTS["max_rate"], accel=GR
         cap = np.minimum(nominal[:-1], nominal[1:]) ** 2
         junc2[1:] = np.minimum(v2, cap)
     junc2[barrier] = 0.0
-    junc2[0] = 0.0
+    if m:
+        junc2[0] = 0.0
     times = _plan(np.ascontiguousarray(u), np.ascontiguousarray(Lk), np.ascontiguousarray(nominal),
                   np.ascontiguousarray(acc), junc2, barrier, int(buffer)) if m else np.zeros(0)
     per_move = np.bincount(ok, weights=times, minlength=n) if m else np.zeros(n)
