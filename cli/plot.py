@@ -424,7 +424,10 @@ def plot_heightmap(png, z, *, extent, deviation=None, tolerance=None, toolpath=N
     cbar = fig.colorbar(sm, ax=ax, label=label, shrink=0.85)
     if deviation is not None:
         # a two-slope scale gets automatic ticks on one side only; name the meaningful values
-        ticks = sorted({norm.vmin, 0.5 * norm.vmin, -tol, tol, 0.5 * norm.vmax, norm.vmax})
+        ticks = {norm.vmin, 0.5 * norm.vmin, 0.5 * norm.vmax, norm.vmax}
+        near = [t for t, span in ((-tol, -norm.vmin), (tol, norm.vmax)) if tol / span > 0.08]
+        ticks.update(near if near else [0.0])
+        ticks = sorted(ticks)
         cbar.set_ticks(ticks)
         cbar.set_ticklabels([f"{t:.3g}" for t in ticks])
     if toolpath is not None and len(toolpath):

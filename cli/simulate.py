@@ -1,9 +1,264 @@
-"""`chipload simulate` (placeholder until its issue lands)."""
+"""`chipload simulate`: cut a G-code program into virtual stock and check it against the part.
+
+The command reads the program with chipload's G-code reader, sweeps the cutter through a
+height map of the stock (:func:`cam.sim.simulate`), rasterises the part's tessellation on
+the same grid, and reports gouges, leftover stock and safety problems; ``--png`` draws the
+result. It exits 1 when a gouge exceeds the tolerance or a safety check fails.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from pathlib import Path
+
 import click
 
+from cli.common import CUTTER, Length, POSITIVE_LENGTH, emit_json
 
-@click.command("simulate", context_settings={"ignore_unknown_options": True})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def command(args):
-    """Not built yet."""
-    raise click.ClickException("'chipload simulate' is not built yet")
+log = logging.getLogger(__name__)
+
+DEFAULT_TOLERANCE = 0.02
+#: default grid: the longer stock side divided into this many cells
+DEFAULT_CELLS = 1000
+MAX_LISTED = 10
+
+
+def _stock_box(text):
+    from cam.sim.heightmap import parse_box
+
+    return parse_box(text, name="--stock")
+
+
+def run_simulation(program, *, cutter, part=None, stock=None, stock_margin=None, resolution=None,
+                   tolerance=DEFAULT_TOLERANCE, envelope=None, plunge_angle=45.0, png=None):
+    """Simulate ``program`` (a G-code file) and build the report; used by the command and the demo.
+
+    Parameters
+    ----------
+    program : str or Path
+        G-code file.
+    cutter : cam.cutters.Cutter
+    part : str or Path, optional
+        CAD file of the finished part (STEP, IGES, BREP, STL); without it only the safety
+        checks run.
+    stock : sequence of 6 floats or str, optional
+        Stock box in work coordinates (mm). Default: the part's bounding box grown by
+        ``stock_margin`` in X and Y.
+    stock_margin : float, optional
+        Margin (mm) around the part's box in X and Y when ``stock`` is not given (default 0).
+    resolution : float, optional
+        Cell size (mm); default the longer stock side / :data:`DEFAULT_CELLS`.
+    tolerance : float
+        Gouge / leftover tolerance (mm).
+    envelope : sequence of 6 floats or str, optional
+        Machine envelope in work coordinates (mm) for the envelope check.
+    plunge_angle : float
+        Descents steeper than this (degrees) count as plunges (flat end mills).
+    png : str or Path, optional
+        Picture to write.
+
+    Returns
+    -------
+    dict
+        The report (JSON-ready); ``report["ok"]`` is False on a gouge or safety issue and
+        ``report["problems"]`` lists them in one line each.
+
+    Raises
+    ------
+    CamError, ExchangeError, OSError
+        Unreadable program or part, bad boxes, impossible grids.
+    """
+    import numpy as np
+
+    from cam.errors import InvalidInput
+    from cam.gcode.reader import read_gcode
+    from cam.sim import simulate
+    from cam.sim.compare import compare
+    from cam.sim.safety import check_safety
+    from cam.toolpath import Toolpath
+
+    program = Path(program)
+    t0 = time.perf_counter()
+    try:
+        text = program.read_text(encoding="utf-8", errors="replace")
+    except OSError as e:
+        raise InvalidInput(e.strerror or str(e), path=str(program)) from None
+    prog = read_gcode(text, path=str(program))
+    tp = prog.toolpath
+    if len(tp) == 0:
+        raise InvalidInput("program has no moves", path=str(program))
+    tools = sorted({int(t) for t in np.unique(tp.tool)} - {0})
+    if len(tools) > 1:
+        log.warning("%s uses tools %s; every move is simulated with %s", program, tools, cutter)
+
+    tris = None
+    if part is not None:
+        from exchange.mesh import tessellate
+        from exchange.read import read_shape
+
+        # chords of a concave face stand proud of the true surface: keep them well inside the tolerance
+        linear = min(max(tolerance / 4.0, 0.001), 0.01)
+        tris, _ = tessellate(read_shape(str(part)).shape, linear=linear, angular=0.1)
+    if stock is not None:
+        box = _stock_box(stock)
+    elif tris is not None:
+        lo, hi = tris.reshape(-1, 3).min(axis=0), tris.reshape(-1, 3).max(axis=0)
+        m = float(stock_margin or 0.0)
+        box = (lo[0] - m, lo[1] - m, lo[2], hi[0] + m, hi[1] + m, hi[2])
+    else:
+        raise InvalidInput("give --part or --stock: the stock box is not known")
+    if resolution is None:
+        resolution = max(box[3] - box[0], box[4] - box[1]) / DEFAULT_CELLS
+    # Where the tool is before the program starts is unknown: assume above the stock, over
+    # the first move's end, so that the first move cannot fake a rapid through material.
+    first = tp.end[0]
+    start = (first[0], first[1], max(first[2], box[5] + 1.0))
+    tp = Toolpath.from_arrays(start, tp.end, tp.kind, tp.feed, tp.centre, plane=tp.plane,
+                              tool=tp.tool, spindle=tp.spindle, source_line=tp.source_line,
+                              ops=tp.ops)
+    t1 = time.perf_counter()
+    hmap = simulate(tp, cutter, box, resolution=resolution)
+    t_sim = time.perf_counter() - t1
+    issues = check_safety(tp, hmap, cutter, tolerance=tolerance, envelope=envelope,
+                          plunge_angle=plunge_angle)
+    cmp_ = None
+    if tris is not None:
+        from cam.sim.raster import part_surface
+
+        cmp_ = compare(hmap, part_surface(tris, hmap), tolerance=tolerance, toolpath=tp)
+
+    problems = []
+    if cmp_ is not None and cmp_.gouged:
+        g = cmp_.gouge_regions[0]
+        problems.append(f"gouge {g.depth:.3f} mm exceeds the tolerance {tolerance:g} mm at "
+                        f"X{g.x:.3f} Y{g.y:.3f}" + (f" (line {g.line})" if g.line >= 0 else "")
+                        + (f", {len(cmp_.gouge_regions)} gouged regions" if len(cmp_.gouge_regions) > 1 else ""))
+    problems.extend(i.describe() for i in issues)
+
+    report = {
+        "program": str(program),
+        "part": None if part is None else str(part),
+        "tool": cutter.spec(),
+        "moves": len(tp),
+        "cut_length_mm": tp.cut_length,
+        "rapid_length_mm": tp.rapid_length,
+        "stock_box_mm": list(box),
+        "grid": {"nx": hmap.nx, "ny": hmap.ny, "dx_mm": hmap.dx, "dy_mm": hmap.dy},
+        "removed_volume_mm3": hmap.removed_volume,
+        "stock_z_range_mm": [float(hmap.z.min()), float(hmap.z.max())],
+        "simulate_s": t_sim,
+        "comparison": None if cmp_ is None else cmp_.summary(),
+        "safety": [i.to_dict() for i in issues],
+        "safety_lines": [i.describe() for i in issues],
+        "warnings": [f"line {n}: {msg}" for n, msg in prog.warnings],
+        "envelope_checked": envelope is not None,
+        "ok": not problems,
+        "problems": problems,
+    }
+    if png is not None:
+        from cli.plot import plot_heightmap
+
+        name = program.name + (f" vs {Path(part).name}" if part is not None else "") + f", {cutter.spec()}"
+        plot_heightmap(png, hmap.z, extent=hmap.extent,
+                       deviation=None if cmp_ is None else cmp_.deviation, tolerance=tolerance,
+                       toolpath=tp, title=name)
+        report["png"] = str(png)
+    report["elapsed_s"] = time.perf_counter() - t0
+    return report
+
+
+def _print_report(r):
+    echo = click.echo
+    echo(f"program   {r['program']}: {r['moves']} moves, cut {r['cut_length_mm']:.1f} mm, "
+         f"rapid {r['rapid_length_mm']:.1f} mm, tool {r['tool']}")
+    b, g = r["stock_box_mm"], r["grid"]
+    echo(f"stock     X {b[0]:.3f}..{b[3]:.3f}  Y {b[1]:.3f}..{b[4]:.3f}  Z {b[2]:.3f}..{b[5]:.3f} mm; "
+         f"{g['nx']} x {g['ny']} cells of {max(g['dx_mm'], g['dy_mm']):.4g} mm")
+    echo(f"cut       removed {r['removed_volume_mm3']:.1f} mm³, stock Z now "
+         f"{r['stock_z_range_mm'][0]:.3f}..{r['stock_z_range_mm'][1]:.3f} mm "
+         f"(simulated in {r['simulate_s']:.2f} s)")
+    c = r["comparison"]
+    if c is not None:
+        echo(f"part      {r['part']}: max gouge {c['max_gouge_mm']:.4f} mm, max leftover "
+             f"{c['max_leftover_mm']:.4f} mm, RMS {c['rms_mm']:.4f} mm (tolerance {c['tolerance_mm']:g} mm)")
+        echo(f"          beyond tolerance: gouged {c['gouge_area_mm2']:.2f} mm² in "
+             f"{c['gouge_region_count']} regions, leftover {c['leftover_area_mm2']:.2f} mm² in "
+             f"{c['leftover_region_count']} regions")
+        for reg in c["gouge_regions"][:MAX_LISTED]:
+            line = f", line {reg['line']}" if reg["line"] >= 0 else ""
+            echo(f"  gouge   {reg['depth']:.4f} mm at X{reg['x']:.3f} Y{reg['y']:.3f}, "
+                 f"{reg['area']:.2f} mm²{line}")
+    else:
+        echo("part      none given: only the safety checks ran")
+    if r["safety"]:
+        echo(f"safety    {len(r['safety'])} issue(s)")
+        for p in r["safety_lines"][:MAX_LISTED]:
+            echo(f"  {p}")
+        if len(r["safety"]) > MAX_LISTED:
+            echo(f"  ... {len(r['safety']) - MAX_LISTED} more (see --json)")
+    else:
+        echo("safety    no rapid through material, no plunge into uncut stock, envelope "
+             + ("respected" if r.get("envelope_checked") else "not checked"))
+    if r.get("png"):
+        echo(f"picture   {r['png']}")
+    echo("result    " + ("OK" if r["ok"] else "FAILED"))
+
+
+@click.command("simulate")
+@click.argument("program", type=click.Path(dir_okay=False))
+@click.option("--part", type=click.Path(dir_okay=False), default=None,
+              help="Finished part (STEP, IGES, BREP, STL) to check gouges and leftover against. "
+                   "Without it only the safety checks run (then --stock is required).")
+@click.option("--tool", "cutter", type=CUTTER, required=True,
+              help="Cutter: flat:D, ball:D, bull:D:CORNER_R or vee:D:ANGLE (mm, degrees), e.g. ball:6. "
+                   "Every move is simulated with it.")
+@click.option("--stock", default=None, metavar="X0,Y0,Z0,X1,Y1,Z1",
+              help="Stock box in work coordinates, mm. Default: the part's bounding box "
+                   "(grown by --stock-margin in X and Y).")
+@click.option("--stock-margin", type=Length(nonnegative=True), default=None,
+              help="Margin around the part's box in X and Y when --stock is not given  [default: 0]")
+@click.option("--resolution", type=POSITIVE_LENGTH, default=None,
+              help=f"Cell size of the height map. [default: the longer stock side / {DEFAULT_CELLS}]")
+@click.option("--tolerance", type=Length(nonnegative=True), default=DEFAULT_TOLERANCE, show_default=True,
+              help="Gouges deeper than this fail the check; leftover beyond it is reported (mm).")
+@click.option("--envelope", default=None, metavar="X0,Y0,Z0,X1,Y1,Z1",
+              help="Machine envelope in work coordinates, mm; tool positions outside it fail. "
+                   "[default: not checked]")
+@click.option("--plunge-angle", type=click.FloatRange(0, 90, min_open=True), default=45.0,
+              show_default=True,
+              help="Flat end mill descents steeper than this (degrees) into uncut stock fail.")
+@click.option("--png", type=click.Path(dir_okay=False), default=None,
+              help="Write a picture: simulated stock shaded, coloured red (gouge) / green (in "
+                   "tolerance) / blue (leftover), tool path on top.")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as one JSON object.")
+@click.pass_context
+def command(ctx, program, part, cutter, stock, stock_margin, resolution, tolerance, envelope,
+            plunge_angle, png, as_json):
+    """Simulate PROGRAM (G-code) cutting the stock; report gouges, leftover and safety.
+
+    Each move sweeps the exact cutter profile through a height map of the stock. Against
+    --part it reports, per cell, gouge (stock cut below the part) and leftover (stock above
+    it): maximum, RMS, area beyond the tolerance and the regions with their G-code lines.
+    Safety: rapids that cut material, flat end mill plunges into uncut stock, and positions
+    outside --envelope. Exit status 1 when a gouge exceeds --tolerance or a safety check fails.
+
+    \b
+    Example:
+      chipload simulate part.nc --part part.step --tool ball:6 --png sim.png
+    """
+    if stock is not None and stock_margin is not None:
+        raise click.UsageError("give either --stock or --stock-margin, not both")
+    report = run_simulation(program, cutter=cutter, part=part, stock=stock,
+                            stock_margin=stock_margin, resolution=resolution, tolerance=tolerance,
+                            envelope=envelope, plunge_angle=plunge_angle, png=png)
+    if as_json:
+        emit_json(report)
+    else:
+        _print_report(report)
+    if not report["ok"]:
+        n = len(report["problems"])
+        more = f" (and {n - 1} more)" if n > 1 else ""
+        click.echo(f"chipload: error: {program}: {report['problems'][0]}{more}", err=True)
+        ctx.exit(1)
+    return 0
