@@ -1,9 +1,32 @@
-"""`chipload check` (placeholder until its issue lands)."""
+"""``chipload check FILE``: import through build123d and cadquery and compare."""
+from __future__ import annotations
+
 import click
 
 
-@click.command("check", context_settings={"ignore_unknown_options": True})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def command(args):
-    """Not built yet."""
-    raise click.ClickException("'chipload check' is not built yet")
+@click.command("check")
+@click.argument("file", type=click.Path(dir_okay=True, path_type=str))
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON object (the info keys plus agree, disagreements and libraries) "
+                   "instead of a table.")
+def command(file, as_json):
+    """Import a CAD file through build123d and cadquery and compare the two.
+
+    FILE is a .step/.stp, .iges/.igs or .brep file. Each library imports it independently
+    (OCCT's global unit and message settings are reset between the two) and both results
+    are measured the same exact way; counts, volume and area (1e-6 relative), box (1e-6 mm),
+    validity and surface types are compared field by field. The figures shown are those of
+    the build123d import. Exit 0 when both agree and the shape is valid, 1 when they
+    disagree, the shape is invalid or the file cannot be read, 2 on usage errors.
+    """
+    from cli.common import emit_json
+    from exchange.crosscheck import crosscheck, report
+
+    rep = report(crosscheck(file))
+    if as_json:
+        emit_json(rep)
+    else:
+        from cli._exchange_view import check_table, echo_lines
+
+        echo_lines(check_table(rep))
+    click.get_current_context().exit(0 if rep["agree"] and rep["valid"] else 1)

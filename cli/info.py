@@ -1,9 +1,39 @@
-"""`chipload info` (placeholder until its issue lands)."""
+"""``chipload info FILE``: the exact figures of one CAD file."""
+from __future__ import annotations
+
 import click
 
 
-@click.command("info", context_settings={"ignore_unknown_options": True})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def command(args):
-    """Not built yet."""
-    raise click.ClickException("'chipload info' is not built yet")
+@click.command("info")
+@click.argument("file", type=click.Path(dir_okay=True, path_type=str))
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON object (file, format, units_in_file, counts, volume_mm3, area_mm2, bbox_mm, "
+                   "valid, surface_types, agree, disagreements, libraries) instead of a table.")
+def command(file, as_json):
+    """Show the figures of one CAD file: counts, volume, area, box, surface types.
+
+    FILE is a .step/.stp, .iges/.igs, .brep or .stl file. It is read once with chipload's
+    status-checked reader (units converted to mm) and measured with raw OCCT: unique
+    sub-shapes, volume of closed solids, surface area, optimal bounding box, BRepCheck
+    validity, surface-type histogram. Assembly solids are listed with their names.
+    `agree` is null and `libraries` empty here: `chipload check` does the two-library
+    comparison. Exit 0, or 1 when the file cannot be read.
+    """
+    from cli.common import emit_json
+    from exchange.crosscheck import info_report
+    from exchange.measure import measure
+    from exchange.read import read_shape
+
+    part = read_shape(file)
+    rep = info_report(part, measure(part.shape))
+    if as_json:
+        emit_json(rep)
+        return 0
+    from cli._exchange_view import echo_lines, figures_table
+
+    echo_lines(figures_table(rep))
+    if len(part.solids) > 1:
+        click.echo(f"named solids ({len(part.solids)}):")
+        for name, _ in part.solids:
+            click.echo(f"  {name}")
+    return 0

@@ -1,0 +1,231 @@
+"""Import one file independently through build123d and through cadquery, and compare.
+
+What the cross-check catches is a difference in what the two *imports* produced (cadquery
+transfers each STEP root on its own and can bring a solid in twice; build123d does not
+check the reader status and turns a broken file into an empty compound...). Both results
+are measured with the one exact method of :mod:`exchange.measure`; the libraries' own
+volume functions are not trusted (see the corpus README).
+
+Import paths:
+
+* STEP: ``build123d.import_step(path)`` and ``cadquery.importers.importStep(path)``.
+* IGES (neither library reads it): OCCT's XDE reader (``IGESCAFControl_Reader``) wrapped
+  with ``build123d.Shape.cast``, and ``IGESControl_Reader`` wrapped with
+  ``cadquery.Shape.cast``, both with chipload's unit fix-up (see ``read_iges_shape``).
+* BREP: ``build123d.import_brep`` and ``cadquery.Shape.importBrep``.
+
+Global OCCT state is pinned around each import (:func:`exchange._occt.occt_session`):
+``xstep.cascade.unit`` is set to MM before each one and the messenger's trace level that
+importing cadquery lowers is restored, so neither import can influence the other.
+"""
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field
+
+from cam import tolerances
+from exchange.errors import ReadFailed, UnsupportedFormat
+from exchange.measure import COUNT_FIELDS, Measure, measure
+
+log = logging.getLogger(__name__)
+
+LIBRARIES = ("build123d", "cadquery")
+
+
+@dataclass
+class CrossCheck:
+    """The outcome of :func:`crosscheck`.
+
+    Attributes
+    ----------
+    path, format, units_in_file : str
+    results : dict
+        ``{"build123d": Measure, "cadquery": Measure}``.
+    disagreements : list of dict
+        One entry per differing field: ``{"field", "build123d", "cadquery"}``.
+    """
+
+    path: str
+    format: str
+    units_in_file: str
+    results: dict
+    disagreements: list = field(default_factory=list)
+
+    @property
+    def agree(self) -> bool:
+        return not self.disagreements
+
+    @property
+    def valid(self) -> bool:
+        return all(m.valid for m in self.results.values())
+
+    @property
+    def reference(self) -> Measure:
+        """The figures reported for the file: build123d's import (XDE, instances placed)."""
+        return self.results["build123d"]
+
+
+def _unwrap(obj, path: str, lib: str):
+    """The OCP shape inside a library object; an empty result is a read failure."""
+    try:
+        shape = obj.wrapped
+    except AssertionError:  # build123d: an empty Compound has no wrapped shape
+        shape = None
+    if shape is None or shape.IsNull():
+        raise ReadFailed(f"not a readable file: {lib} imported nothing", path=path)
+    return shape
+
+
+def import_build123d(path: str, fmt: str):
+    """The file as build123d imports it (an OCP shape in mm)."""
+    import build123d
+
+    from exchange._occt import occt_session
+    from exchange.read import read_iges_shape
+
+    if fmt == "STEP":
+        with occt_session():
+            result = build123d.import_step(path)
+        return _unwrap(result, path, "build123d")
+    if fmt == "IGES":
+        shape, _ = read_iges_shape(path, xde=True)
+        return _unwrap(build123d.Shape.cast(shape), path, "build123d")
+    with occt_session():
+        result = build123d.import_brep(path)
+    return _unwrap(result, path, "build123d")
+
+
+def import_cadquery(path: str, fmt: str):
+    """The file as cadquery imports it (an OCP shape in mm)."""
+    from exchange._occt import occt_session
+    from exchange.read import _compound, read_iges_shape
+
+    with occt_session():
+        import cadquery  # importing it lowers OCCT's trace level: occt_session restores it
+
+        if fmt == "STEP":
+            try:
+                objs = cadquery.importers.importStep(path).vals()
+            except ValueError as e:
+                raise ReadFailed(f"not a readable STEP file (cadquery: {e})", path=path) from e
+            if not objs:
+                raise ReadFailed("not a readable STEP file: cadquery imported nothing", path=path)
+            shapes = [o.wrapped for o in objs]
+            return shapes[0] if len(shapes) == 1 else _compound(shapes)
+        if fmt == "BREP":
+            return _unwrap(cadquery.Shape.importBrep(path), path, "cadquery")
+    shape, _ = read_iges_shape(path, xde=False)
+    return _unwrap(cadquery.Shape.cast(shape), path, "cadquery")
+
+
+def _close(a: float, b: float, rel: float) -> bool:
+    return abs(a - b) <= rel * max(abs(a), abs(b)) + 1e-12
+
+
+def compare(a: Measure, b: Measure, *, rel: float = tolerances.CROSSCHECK_REL,
+            box: float = tolerances.CROSSCHECK_BOX, names=LIBRARIES) -> list[dict]:
+    """Field-by-field differences between two measures (counts and validity exactly)."""
+    out = []
+
+    def differ(name, va, vb):
+        out.append({"field": name, names[0]: va, names[1]: vb})
+
+    for k in COUNT_FIELDS:
+        if getattr(a, k) != getattr(b, k):
+            differ(k, getattr(a, k), getattr(b, k))
+    for k in ("volume_mm3", "area_mm2"):
+        if not _close(getattr(a, k), getattr(b, k), rel):
+            differ(k, getattr(a, k), getattr(b, k))
+    if (a.bbox_mm is None) != (b.bbox_mm is None) or (
+            a.bbox_mm is not None and max(abs(x - y) for x, y in zip(a.bbox_mm, b.bbox_mm)) > box):
+        differ("bbox_mm", a.bbox_mm, b.bbox_mm)
+    if a.valid != b.valid:
+        differ("valid", a.valid, b.valid)
+    if a.surface_types != b.surface_types:
+        differ("surface_types", a.surface_types, b.surface_types)
+    return out
+
+
+def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_REL,
+               box: float = tolerances.CROSSCHECK_BOX) -> CrossCheck:
+    """Import ``path`` through build123d and through cadquery, measure both, compare.
+
+    Parameters
+    ----------
+    path : path-like
+        A STEP, IGES or BREP file.
+    rel : float, keyword-only
+        Relative tolerance for volume and area.
+    box : float, keyword-only
+        Absolute tolerance for each bounding-box coordinate (mm).
+
+    Raises
+    ------
+    ReadFailed
+        Missing, empty or unreadable file; a file with only curves/points.
+    UnsupportedFormat
+        Unknown extension, or STL (a mesh: no B-rep to cross-check).
+    """
+    from exchange.read import _check_file, _read_text, _require_surfaces, format_of, iges_declared_unit, \
+        step_length_units
+
+    path = str(path)
+    fmt = format_of(path)
+    if fmt == "STL":
+        raise UnsupportedFormat("STL holds a mesh only; the cross-check compares B-rep imports", path=path)
+    _check_file(path)
+    if fmt == "STEP":
+        text = _read_text(path)
+        if not text.lstrip().startswith("ISO-10303-21"):
+            raise ReadFailed("not a STEP file (no ISO-10303-21 header)", path=path)
+        units = step_length_units(text)
+    elif fmt == "IGES":
+        units = iges_declared_unit(_read_text(path))[0]
+    else:
+        units = "MM"
+    results = {}
+    for lib, importer in (("build123d", import_build123d), ("cadquery", import_cadquery)):
+        try:
+            shape = importer(path, fmt)
+        except ReadFailed:
+            raise
+        except Exception as e:  # noqa: BLE001 - library/OCP failures become one-line read errors
+            raise ReadFailed(f"{lib} import failed: {' '.join(str(e).split()) or type(e).__name__}",
+                             path=path) from e
+        _require_surfaces(shape, path, fmt=fmt)
+        results[lib] = measure(shape)
+    diffs = compare(results["build123d"], results["cadquery"], rel=rel, box=box)
+    return CrossCheck(path=path, format=fmt, units_in_file=units, results=results, disagreements=diffs)
+
+
+def report(cc: CrossCheck) -> dict:
+    """The JSON object of ``chipload check --json`` (keys fixed by the issue)."""
+    ref = cc.reference
+    return {
+        "file": cc.path, "format": cc.format, "units_in_file": cc.units_in_file,
+        **{k: getattr(ref, k) for k in COUNT_FIELDS},
+        "volume_mm3": ref.volume_mm3, "area_mm2": ref.area_mm2, "bbox_mm": ref.bbox_mm,
+        "valid": cc.valid, "surface_types": ref.surface_types,
+        "agree": cc.agree, "disagreements": cc.disagreements,
+        "libraries": {lib: m.as_dict() for lib, m in cc.results.items()},
+    }
+
+
+def info_report(part, m: Measure) -> dict:
+    """The JSON object of ``chipload info --json``: same keys, the one reading only.
+
+    ``agree`` is ``None`` and ``libraries`` is empty: ``info`` reads the file once (with
+    chipload's status-checked reader); ``check`` does the two-library comparison.
+    """
+    return {
+        "file": part.path, "format": part.format, "units_in_file": part.units_in_file,
+        **{k: getattr(m, k) for k in COUNT_FIELDS},
+        "volume_mm3": m.volume_mm3, "area_mm2": m.area_mm2, "bbox_mm": m.bbox_mm,
+        "valid": m.valid, "surface_types": m.surface_types,
+        "agree": None, "disagreements": [], "libraries": {},
+    }
+
+
+__all__ = ["CrossCheck", "crosscheck", "compare", "report", "info_report", "import_build123d",
+           "import_cadquery", "LIBRARIES"]

@@ -1,0 +1,114 @@
+"""Compare a written file with the shape it came from (``chipload convert``'s verification)."""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from cam import tolerances
+from exchange.measure import Measure, measure
+
+
+@dataclass
+class MeshFigures:
+    """Volume (signed, closed meshes), area and box of a triangle soup, in mm units."""
+
+    volume_mm3: float
+    area_mm2: float
+    bbox_mm: list
+
+
+def mesh_figures(tris: np.ndarray) -> MeshFigures:
+    """Figures of triangles (M, 3, 3): divergence-theorem volume, summed area, box."""
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    cross = np.cross(b - a, c - a)
+    area = 0.5 * float(np.linalg.norm(cross, axis=1).sum())
+    # Volume relative to the centroid of the vertices keeps round-off small far from origin.
+    o = tris.reshape(-1, 3).mean(axis=0)
+    vol = float(np.einsum("ij,ij->i", a - o, np.cross(b - o, c - o)).sum() / 6.0)
+    flat = tris.reshape(-1, 3)
+    return MeshFigures(vol, area, [*map(float, flat.min(axis=0)), *map(float, flat.max(axis=0))])
+
+
+def mesh_of_file(path: str | os.PathLike) -> np.ndarray:
+    """The triangles of an STL or 3MF file in mm."""
+    from exchange.mesh import tessellate
+    from exchange.read import read_shape
+    from exchange.write import read_3mf_triangles
+
+    if str(path).lower().endswith(".3mf"):
+        return read_3mf_triangles(path)
+    return tessellate(read_shape(path).shape)[0]
+
+
+def compare_brep(src: Measure, out: Measure, *, rel: float, box: float) -> list[dict]:
+    """Rows ``{quantity, source, output, deviation, allowed, ok}`` for B-rep outputs."""
+    rows = []
+    for q in ("volume_mm3", "area_mm2"):
+        a, b = getattr(src, q), getattr(out, q)
+        dev = abs(a - b) / max(abs(a), 1e-300) if a else abs(b)
+        rows.append({"quantity": q, "source": a, "output": b, "deviation": dev, "allowed": rel,
+                     "unit": "relative", "ok": dev <= rel})
+    rows.append(_box_row(src.bbox_mm, out.bbox_mm, box))
+    for q in ("solids", "faces"):
+        a, b = getattr(src, q), getattr(out, q)
+        rows.append({"quantity": q, "source": a, "output": b, "deviation": abs(a - b), "allowed": 0,
+                     "unit": "count", "ok": a == b})
+    return rows
+
+
+def _box_row(a, b, allowed):
+    if a is None or b is None:
+        return {"quantity": "bbox_mm", "source": a, "output": b, "deviation": None, "allowed": allowed,
+                "unit": "mm", "ok": a is None and b is None}
+    dev = max(abs(x - y) for x, y in zip(a, b))
+    return {"quantity": "bbox_mm", "source": a, "output": b, "deviation": dev, "allowed": allowed,
+            "unit": "mm", "ok": dev <= allowed}
+
+
+def compare_mesh(src: Measure, out: MeshFigures, *, chord: float, angular: float = tolerances.MESH_ANGULAR,
+                 closed: bool) -> list[dict]:
+    """Rows for mesh outputs, with allowances derived from the tessellation tolerance.
+
+    A mesh's vertices lie on the surface, so its box is inside the exact one by at most the
+    chord ``chord``; the enclosed volume moves by at most area x chord; facets shorten
+    curved surface by a factor of at most about ``1 - angular**2 / 12`` (two curvature
+    directions, each losing ``angular**2 / 24``), or by the chord over the shortest radius
+    the mesher had to follow, which the linear deflection bounds the same way.
+    """
+    area_rel = angular ** 2 / 12 + 1e-6
+    rows = [{"quantity": "area_mm2", "source": src.area_mm2, "output": out.area_mm2,
+             "deviation": abs(src.area_mm2 - out.area_mm2) / max(src.area_mm2, 1e-300),
+             "allowed": area_rel, "unit": "relative"}]
+    rows[0]["ok"] = rows[0]["deviation"] <= area_rel
+    if closed:
+        allowed_v = src.area_mm2 * chord + tolerances.CROSSCHECK_REL * abs(src.volume_mm3)
+        dev = abs(src.volume_mm3 - out.volume_mm3)
+        rows.append({"quantity": "volume_mm3", "source": src.volume_mm3, "output": out.volume_mm3,
+                     "deviation": dev, "allowed": allowed_v, "unit": "mm3", "ok": dev <= allowed_v})
+    rows.append(_box_row(src.bbox_mm, out.bbox_mm, chord + 1e-4))
+    return rows
+
+
+def verify(src_shape, out_path: str | os.PathLike, *, chord: float | None = None,
+           rel: float = tolerances.CROSSCHECK_REL, box: float = tolerances.CROSSCHECK_BOX):
+    """Re-read ``out_path`` and compare it with ``src_shape``.
+
+    Returns
+    -------
+    rows : list of dict
+        One row per compared quantity (``ok`` false when beyond its allowance).
+    src : Measure
+    """
+    from exchange.read import read_shape
+
+    src = measure(src_shape)
+    ext = str(out_path).lower()
+    if ext.endswith((".stl", ".3mf")):
+        chord = chord or tolerances.MESH_LINEAR
+        figs = mesh_figures(mesh_of_file(out_path))
+        closed = src.solids > 0 and src.volume_mm3 > 0
+        return compare_mesh(src, figs, chord=chord, closed=closed), src
+    out = measure(read_shape(out_path).shape)
+    return compare_brep(src, out, rel=rel, box=box), src
