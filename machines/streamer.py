@@ -271,6 +271,7 @@ class Streamer:
         self._acked: list[ProgramLine] = []
         self._result: StreamResult | None = None
         self._write_lock = threading.Lock()
+        self._banner_after: ProgramLine | None = None
         self.reader = LineReader(port)
 
     # ------------------------------------------------------------------ reader thread
@@ -369,6 +370,8 @@ class Streamer:
 
     def _send_line(self, pl: ProgramLine) -> None:
         data = pl.text.encode("ascii") + b"\n"
+        if pl is self._banner_after:
+            self._expect_banner += 1
         self._inflight.append(_InFlight(pl, time.monotonic()))
         self._inflight_bytes += pl.nbytes
         self.log.add("tx", pl.text, line=pl.line_no, kind="line")
@@ -491,6 +494,17 @@ class Streamer:
                 self.progress(len(self._acked), n, self._status)
         if self.progress is not None:
             self.progress(len(self._acked), n, self._status)
+        # a reset we caused (leaving check mode) flushes the receive buffer: wait for its banner
+        deadline = time.monotonic() + self.timeout
+        while True:
+            with self._cond:
+                self._raise_fault()
+                if self._expect_banner <= 0:
+                    break
+                if time.monotonic() > deadline:
+                    raise ResponseTimeout(f"no banner within {self.timeout:g} s after the controller reset",
+                                          path=self.url)
+                self._cond.wait(0.02)
         if self.wait_idle:
             self._wait_state(lambda st: st.state in ("Idle", "Check"), self.timeout, liveness=True)
 
@@ -560,12 +574,13 @@ class Streamer:
 
         saved = self.on_error, self.wait_idle
         self.on_error, self.wait_idle = OnError.CONTINUE, False
-        toggle = ProgramLine(0, "$C")
+        enter, leave = ProgramLine(0, "$C"), ProgramLine(0, "$C")
+        self._banner_after = leave      # leaving check mode soft-resets the controller
         try:
-            res = self.stream([toggle, *program, toggle])
+            res = self.stream([enter, *program, leave])
         finally:
             self.on_error, self.wait_idle = saved
-        # leaving check mode soft-resets the controller: expect (and wait for) its banner
+            self._banner_after = None
         errors = [e for e in res.errors if e[0] != 0]
         if [e for e in res.errors if e[0] == 0]:
             raise CheckFailed("the controller refused check mode ($C); is it idle?", path=self.url)

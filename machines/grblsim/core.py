@@ -158,6 +158,8 @@ class GrblSim:
                 if t_b >= self._wake:
                     self._run(t_b)
                 self._deliver(data[idx:idx + 1], t_b)
+                if self._wake == -math.inf:
+                    self._run(t_b)
                 idx += 1
             if idx >= n:
                 link.popleft()
@@ -270,7 +272,7 @@ class GrblSim:
         moving = self.state in ("Idle", "Run", "Jog", "Home") or (self.state == "Hold" and now < self._hold_stop)
         in_motion = moving and not self.planner.empty and not self.instant
         if not self.instant:
-            self.machine_pos = self.planner.position(now, self.machine_pos)
+            self.machine_pos = self.planner.position(self._motion_clock(now), self.machine_pos)
         self.planner.clear()
         self._ring.clear()
         self._eols = 0
@@ -341,7 +343,8 @@ class GrblSim:
             parts.append("WPos:" + ",".join(f"{(v - o) / scale:.3f}" for v, o in zip(mpos, off)))
         if mask & 2:
             parts.append(f"Bf:{self.planner.free},{self.ring_capacity - len(self._ring)}")
-        speed = self.planner.current_speed(now) * 60.0 if not self.instant else 0.0
+        held = self.state in ("Hold", "Door") and now >= self._hold_stop
+        speed = 0.0 if (self.instant or held) else self.planner.current_speed(now) * 60.0
         rpm = self.rpm if self.spindle in (3, 4) else 0.0
         parts.append(f"FS:{speed / scale:.0f},{rpm:.0f}")
         k = self.report_count % 10
@@ -359,7 +362,13 @@ class GrblSim:
     def _current_pos(self, now: float):
         if self.instant:
             return self.machine_pos
-        return self.planner.position(now, self.machine_pos)
+        return self.planner.position(self._motion_clock(now), self.machine_pos)
+
+    def _motion_clock(self, now: float) -> float:
+        """Time as the moving axes see it: frozen once a feed hold has come to rest."""
+        if self.state in ("Hold", "Door"):
+            return min(now, self._hold_stop)
+        return now
 
     def _work_offset(self):
         w = self.wco[self.wcs]
@@ -575,7 +584,7 @@ class GrblSim:
 
     def _alarm(self, code: int, now: float) -> None:
         if not self.instant:
-            self.machine_pos = self.planner.position(now, self.machine_pos)
+            self.machine_pos = self.planner.position(self._motion_clock(now), self.machine_pos)
         self.planner.clear()
         self._ring.clear()
         self._eols = 0
@@ -764,24 +773,30 @@ class GrblSim:
         axis_words = [a for a in AXES if a in vals]
         axis_cmd = None
         if nonmodal in (100, 280, 300, 920):
+            if "motion" in groups:
+                raise GrblStatus(24)     # two commands that both want the axis words
             axis_cmd = "nonmodal"
-        elif axis_words or "motion" in groups:
-            axis_cmd = "motion" if axis_words else None
+        elif "motion" in groups or axis_words:
+            axis_cmd = "motion"
         if axis_words and nonmodal in (40, 281, 301, 921) and "motion" not in groups:
             raise GrblStatus(31)
-        if axis_cmd == "motion" and motion == 800 and not jog:
+        if axis_cmd == "motion" and motion == 800 and axis_words and not jog:
             raise GrblStatus(31)
         if g53 and motion not in (0, 10):
             raise GrblStatus(30)
-        # feed rate checks (before anything changes, as GRBL validates the whole block first)
+        # feed rate checks (before anything changes: GRBL validates the whole block first)
         if jog:
             feed = vals["F"] * scale
         elif axis_cmd == "motion" and motion in (10, 20, 30, 382, 383, 384, 385):
             if feed_mode == 930:
-                if "F" not in vals:
+                if "F" not in vals and axis_words:
                     raise GrblStatus(22)
             elif "F" not in vals and self.feed <= 0:
                 raise GrblStatus(22)
+            if motion in (20, 30) and not axis_words:
+                raise GrblStatus(26)
+        if axis_cmd == "motion" and not axis_words:
+            axis_cmd = None              # a motion word alone only sets the mode
         used = set(AXES) | {"F", "N", "S", "T"}
         if nonmodal == 40 or nonmodal == 100:
             used |= {"P", "L"}

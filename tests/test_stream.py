@@ -1,0 +1,235 @@
+"""Streaming against the simulated controller: no line lost or doubled, every fault handled."""
+import random
+
+import pytest
+
+from machines import errors as E
+from machines.ports import connect, open_port
+from machines.protocol_grblsim import last_simulator
+from machines.resume import resume_plan
+from machines.streamer import ProgramLine, Streamer, StreamLog, prepare_program
+
+
+class SpyPort:
+    """Wraps a port and records every write() call."""
+
+    def __init__(self, port):
+        self._port = port
+        self.writes = []
+
+    def write(self, data):
+        self.writes.append(bytes(data))
+        return self._port.write(data)
+
+    def __getattr__(self, name):
+        return getattr(self._port, name)
+
+
+def run(url, lines, *, check=False, **kw):
+    port = open_port(url)
+    sim = last_simulator()
+    info = connect(port, url=url, allow_alarm=kw.pop("allow_alarm", False))
+    spy = SpyPort(port)
+    log = StreamLog()
+    kw.setdefault("timeout", 2.0)
+    st = Streamer(spy, rx_bytes=info.profile.rx_bytes, log=log, url=url, **kw)
+    prog = lines if lines and isinstance(lines[0], ProgramLine) else prepare_program(lines)
+    err = res = None
+    try:
+        if check:
+            st.check(prog)
+        res = st.stream(prog)
+    except E.MachineError as e:
+        err = e
+    finally:
+        port.close()
+    return res, err, log, sim, spy
+
+
+def assert_no_loss(log, sim=None):
+    sent = log.sent_lines()
+    acked = log.acked_lines()
+    assert len(sent) == len(set(sent)), "a line was sent twice"
+    assert sent == sorted(sent), "lines left out of order"
+    assert acked == sent[:len(acked)], "acknowledgements out of order or for unsent lines"
+    return sent, acked
+
+
+def short_moves(n):
+    return ["G21 G90 G17", "G1 F1500"] + [f"G1 X{(i % 50) * 0.2:.1f} Y{(i % 7) * 0.3:.1f}" for i in range(n)]
+
+
+def test_100k_lines_strict_instant_every_line_acked_once_in_order():
+    n = 100_000
+    lines = short_moves(n - 2)
+    res, err, log, sim, spy = run("grblsim://?strict=1", lines, timeout=5.0)
+    assert err is None
+    sent, acked = assert_no_loss(log)
+    assert sent == acked == list(range(1, n + 1))
+    assert res.lines_acked == n
+    assert sim.stats.overflows == 0 and sim.stats.overflow_events == []
+    assert sim.received[-n:] == [ln.replace(" ", "") for ln in lines]
+    assert 40 < res.max_in_flight_bytes <= 127          # really character counting
+
+
+def test_send_response_keeps_one_line_in_flight():
+    lines = short_moves(300)
+    res, err, log, sim, _ = run("grblsim://?strict=1", lines, protocol="send-response")
+    assert err is None and res.lines_acked == len(lines)
+    assert res.max_in_flight_bytes == max(len(ln.replace(" ", "")) + 1 for ln in lines)
+
+
+def test_realtime_bytes_are_single_raw_writes():
+    res, err, log, sim, spy = run("grblsim://", short_moves(50), status_hz=50)
+    assert err is None
+    rt = [w for w in spy.writes if not w.endswith(b"\n")]
+    assert rt and all(len(w) == 1 for w in rt)
+    assert all(w in (b"?", b"!", b"\x18") for w in rt)
+    assert all(w.count(b"?") == 0 for w in spy.writes if w.endswith(b"\n"))
+
+
+# a program whose modal state changes along the way (units, distance, offsets, spindle, coolant)
+MODAL = (["G21 G90 G17 G54 G94", "G10 L2 P2 X10 Y5 Z0", "G55", "M3 S9000", "G0 Z5", "G0 X0 Y0",
+          "G1 Z-1 F300", "M8"]
+         + [f"G1 X{i % 13:.1f} Y{(i * 3) % 11:.1f} F{400 + 10 * (i % 5)}" for i in range(40)]
+         + ["G91", "G1 X1 Y1", "G1 X-1", "G90", "G2 X5 Y0 R50", "G1 Y3"]
+         + ["G20", "G1 X0.2 Y0.1 F20"] + [f"X{0.01 * i:.2f} Y{0.02 * i:.2f}" for i in range(40)]
+         + ["G21", "G0 Z5", "M9", "G1 Z2 F250", "M4 S4000"]
+         + [f"G1 X{(i * 7) % 17:.1f} Y{(i * 5) % 9:.1f}" for i in range(60)]
+         + ["G91", "G1 X0.5", "Y0.5", "G90", "M5", "G0 Z10", "M30"])
+
+
+def final_state(sim):
+    return (sim.machine_pos, sim.units, sim.distance, sim.wcs, sim.spindle, sim.rpm, sorted(sim.coolant),
+            sim.feed, sim.motion)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    res, err, log, sim, _ = run("grblsim://", MODAL)
+    assert err is None
+    return final_state(sim)
+
+
+def test_fault_matrix_disconnect_at_20_random_lines_and_resume(reference):
+    prog = prepare_program(MODAL)
+    rng = random.Random(7)
+    points = sorted(rng.sample(range(1, len(prog)), 20))
+    for k in points:
+        res, err, log, sim, _ = run(f"grblsim://?drop_after={k}", prog)
+        assert isinstance(err, E.PortLost) and err.exit_code == 6, (k, err)
+        sent, acked = assert_no_loss(log)
+        assert acked == [p.line_no for p in prog[:k]], k
+        assert err.last_acked == prog[k - 1].line_no and err.resume_line == prog[k].line_no
+        assert f"last acknowledged line {err.last_acked}" in str(err)
+        # resume on a fresh controller: exactly the remainder, after the rebuilt modal state
+        plan = resume_plan(MODAL, err.resume_line)
+        # a fresh simulator has no EEPROM: give it the G55 offset the real machine keeps
+        eeprom = [ProgramLine(0, "G10L2P2X10Y5")]
+        res2, err2, log2, sim2, _ = run("grblsim://?strict=1", eeprom + plan.program())
+        assert err2 is None, (k, err2)
+        sent2 = [n for n in log2.sent_lines() if n]
+        assert sent2 == [p.line_no for p in prog[k:]], k
+        assert final_state(sim2)[1:] == reference[1:], k
+        assert sim2.machine_pos == pytest.approx(reference[0], abs=1e-3), k
+
+
+@pytest.mark.parametrize("url, exc, code", [
+    ("grblsim://?error_at=30", E.ControllerError, 3),
+    ("grblsim://?alarm_at=30", E.AlarmError, 4),
+    ("grblsim://?reset_at=30", E.StreamAborted, 5),
+    ("grblsim://?hang_at=30", E.ResponseTimeout, 7),
+])
+def test_fault_matrix_stops_with_exit_code(url, exc, code):
+    prog = prepare_program(MODAL)
+    res, err, log, sim, _ = run(url, prog, timeout=0.4)
+    assert type(err) is exc and err.exit_code == code
+    sent, acked = assert_no_loss(log)
+    assert 29 <= len(sent) <= len(prog) and len(acked) >= 29
+    assert err.last_acked == (acked[-1] if acked else 0)
+    if exc is E.ControllerError:
+        assert err.line == prog[29].line_no and err.code == 20 and "Unsupported command" in str(err)
+        assert err.resume_line == err.line
+        kinds = [e.get("kind") for e in log.events]
+        assert "realtime" in kinds and "halt" in kinds
+        tx_rt = [e["text"] for e in log.events if e.get("kind") == "realtime"]
+        assert "0x21" in tx_rt and "0x18" in tx_rt and tx_rt.index("0x21") < tx_rt.index("0x18")
+    else:
+        assert err.resume_line == prog[len(acked)].line_no
+
+
+def test_garbage_on_the_line_loses_nothing():
+    prog = prepare_program(MODAL)
+    res, err, log, sim, _ = run("grblsim://?garbage=0.3&seed=11", prog)
+    assert err is None and res.garbage_lines > 0
+    sent, acked = assert_no_loss(log)
+    assert sent == acked == [p.line_no for p in prog]
+
+
+def test_on_error_continue_reports_errors():
+    res, err, log, sim, _ = run("grblsim://?error_at=3,5", short_moves(20), on_error="continue")
+    assert err is None and [e[0] for e in res.errors] == [3, 5]
+    assert res.lines_acked == 22
+
+
+def test_eeprom_commands_go_one_at_a_time():
+    lines = ["$110=800", "G10 L20 P1 X0 Y0", "G1 X1 F100", "G28.1", "G30.1", "$N0=G21", "G1 X2",
+             "$RST=#", "G10 L2 P1 X3"] + [f"G1 X{i % 9}" for i in range(30)]
+    prog = prepare_program(lines)
+    assert [p.eeprom for p in prog[:9]] == [True, True, False, True, True, True, False, True, True]
+    res, err, log, sim, _ = run("grblsim://?strict=1", prog)
+    assert err is None and sim.stats.eeprom_violations == 0
+    assert sim.settings[110] == 800
+
+
+def test_line_too_long_rejected_before_anything_is_sent():
+    with pytest.raises(E.ProgramRejected, match="line 2: 85 characters"):
+        prepare_program(["G0 X1", "G1X" + "1" * 82, "G0 X2"])
+    with pytest.raises(E.ProgramRejected, match="real-time"):
+        prepare_program(["G0 X1 !"])
+    assert prepare_program(["G0 X1 (long comment " + "x" * 100 + ")", "; only a comment", "%", ""]) == \
+        [ProgramLine(1, "G0X1")]
+
+
+def test_ctrl_c_feed_hold_then_reset_no_alarm():
+    calls = []
+
+    def progress(done, total, status):
+        calls.append(done)
+        if done >= 5 and len(calls) > 3:
+            raise KeyboardInterrupt
+
+    lines = ["G21 G90", "G1 F3000"] + [f"G1 X{(i % 2) * 5} Y{i * 0.1:.1f}" for i in range(40)]
+    res, err, log, sim, spy = run("grblsim://?timing=real", lines, progress=progress)
+    assert isinstance(err, E.Interrupted) and err.exit_code == 130
+    rt = [w for w in spy.writes if len(w) == 1 and w != b"?"]
+    assert rt[:2] == [b"!", b"\x18"]
+    assert sim.state != "Alarm"                       # reset came after Hold:0: position kept
+    held = [e for e in log.events if e.get("kind") == "status" and "Hold:0" in e["text"]]
+    assert held
+    assert_no_loss(log)
+
+
+def test_check_mode_runs_file_through_dollar_c():
+    res, err, log, sim, _ = run("grblsim://", short_moves(30), check=True)
+    assert err is None and res.lines_acked == 32
+    assert sim.stats.resets == 1                       # leaving $C resets; the banner was expected
+    bad = short_moves(30) + ["G5 X1"]
+    res, err, log, sim, _ = run("grblsim://", bad, check=True)
+    assert isinstance(err, E.CheckFailed) and err.exit_code == 8 and err.line == 33
+    assert "error:20" in str(err)
+    assert sim.machine_pos == (0.0, 0.0, 0.0)         # nothing moved
+
+
+def test_alarm_state_refused_unless_allowed():
+    with pytest.raises(E.AlarmError, match="allow-alarm"):
+        connect(open_port("grblsim://?homing=1"), url="sim")
+    res, err, log, sim, _ = run("grblsim://?homing=1", ["$H", "G0 X1"], allow_alarm=True)
+    assert err is None and res.lines_acked == 2
+
+
+def test_real_timing_with_baud_completes_and_waits_for_idle():
+    lines = ["G21 G90", "G1 F600"] + [f"G1 X{i * 0.5:.1f}" for i in range(10)]
+    res, err, log, sim, _ = run("grblsim://?timing=real&baud=115200", lines)
+    assert err is None
+    assert res.last_status.state == "Idle" and res.last_status.mpos[0] == pytest.approx(4.5)
