@@ -172,6 +172,7 @@ class StreamLog:
         self.clock = clock
         self.t0 = clock()
         self.events: list[dict] = []
+        self.phase = "run"      # "check" while the file goes through $C
         self._lock = threading.Lock()
 
     def add(self, direction: str, text: str, *, line: int | None = None, kind: str | None = None,
@@ -181,14 +182,20 @@ class StreamLog:
             ev["line"] = line
         if kind is not None:
             ev["kind"] = kind
+        if self.phase != "run":
+            ev["phase"] = self.phase
         with self._lock:
             self.events.append(ev)
 
-    def sent_lines(self) -> list[int]:
-        return [e["line"] for e in self.events if e["dir"] == "tx" and e.get("kind") == "line"]
+    def sent_lines(self, phase: str = "run") -> list[int]:
+        """File line numbers sent, in order (0 for lines that are not in the file)."""
+        return [e["line"] for e in self.events if e["dir"] == "tx" and e.get("kind") == "line"
+                and e.get("phase", "run") == phase]
 
-    def acked_lines(self) -> list[int]:
-        return [e["line"] for e in self.events if e["dir"] == "rx" and e.get("kind") in ("ok", "error")]
+    def acked_lines(self, phase: str = "run") -> list[int]:
+        """File line numbers acknowledged (ok or error), in order."""
+        return [e["line"] for e in self.events if e["dir"] == "rx" and e.get("kind") in ("ok", "error")
+                and e.get("phase", "run") == phase]
 
     def write(self, dest, *, meta: dict | None = None) -> None:
         """Write the log as one JSON object (atomically: temp file + rename)."""
@@ -576,11 +583,13 @@ class Streamer:
         self.on_error, self.wait_idle = OnError.CONTINUE, False
         enter, leave = ProgramLine(0, "$C"), ProgramLine(0, "$C")
         self._banner_after = leave      # leaving check mode soft-resets the controller
+        self.log.phase = "check"
         try:
             res = self.stream([enter, *program, leave])
         finally:
             self.on_error, self.wait_idle = saved
             self._banner_after = None
+            self.log.phase = "run"
         errors = [e for e in res.errors if e[0] != 0]
         if [e for e in res.errors if e[0] == 0]:
             raise CheckFailed("the controller refused check mode ($C); is it idle?", path=self.url)
