@@ -661,6 +661,7 @@ class GrblSim:
             if st != "Idle":
                 return 8
             self.state = "Check"
+            self._check_pos = list(self.machine_pos)
             self._emit("[MSG:Enabled]", now)
             return 0
         if text == "$X":
@@ -909,6 +910,11 @@ class GrblSim:
                 sync_action = pause
             sync = True
         if self.state == "Check":
+            if axis_cmd == "motion" and motion in (20, 30):
+                self._arc_segments(start, target, vals, scale, clockwise=motion == 20)   # validates
+            if axis_cmd == "motion" or nonmodal in (280, 300):
+                # the parser's position moves on in check mode; the machine does not
+                self._check_pos = list(self.g28 if nonmodal == 280 else self.g30 if nonmodal == 300 else target)
             return self._finish_line(0, now)
         # motion
         if nonmodal in (280, 300):
@@ -942,6 +948,8 @@ class GrblSim:
         return None
 
     def _planned_end(self) -> list[float]:
+        if self.state == "Check":
+            return list(self._check_pos)
         if self._pending is not None and self._pending[0] == "blocks" and self._pending[1]:
             return list(self._pending[1][-1].target)
         if self.planner.blocks:
