@@ -76,6 +76,9 @@ class FaceData:
         Cone apex; zeros otherwise.
     wires : list of list of EdgeUse
         Outer wire first (OCP's ``OuterWire``), then the inner ones.
+    gauss, gauss_w : (n,) float64
+        Gaussian curvature (1/mm^2) at a grid of samples over the face's (u, v) bounds and the
+        area element each sample stands for (mm^2); empty for planes, cylinders and cones.
     """
 
     index: int
@@ -90,6 +93,8 @@ class FaceData:
     semi_angle: float = 0.0
     apex: np.ndarray = field(default_factory=lambda: np.zeros(3))
     wires: list = field(default_factory=list)
+    gauss: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    gauss_w: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass
@@ -178,6 +183,27 @@ def _face_normal(surface, forward: bool, u: float, v: float) -> np.ndarray:
     return n / ln if forward else -n / ln
 
 
+def _gauss_samples(face, surf, n: int = 12):
+    """Gaussian curvature on an n x n grid over the face's (u, v) box, with area weights."""
+    from OCP.BRepLProp import BRepLProp_SLProps
+    from OCP.BRepTools import BRepTools
+
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    us = u0 + (np.arange(n) + 0.5) * (u1 - u0) / n
+    vs = v0 + (np.arange(n) + 0.5) * (v1 - v0) / n
+    props = BRepLProp_SLProps(surf, 2, 1e-9)
+    k, w = [], []
+    for u in us:
+        for v in vs:
+            props.SetParameters(float(u), float(v))
+            if not props.IsNormalDefined():
+                continue
+            k.append(props.GaussianCurvature())
+            du, dv = props.D1U(), props.D1V()
+            w.append(du.Crossed(dv).Magnitude() * (u1 - u0) * (v1 - v0) / (n * n))
+    return np.array(k, dtype=float), np.array(w, dtype=float)
+
+
 def sheet_model(shape, *, chord: float = 1e-3, path: str = "") -> SheetModel:
     """Extract faces, analytic parameters, adjacency and sampled wires from an OCP shape.
 
@@ -238,6 +264,8 @@ def sheet_model(shape, *, chord: float = 1e-3, path: str = "") -> SheetModel:
             elif kind == "cone":
                 fd.radius, fd.semi_angle = float(g.RefRadius()), float(g.SemiAngle())
                 fd.apex = _vec(g.Apex())
+        else:
+            fd.gauss, fd.gauss_w = _gauss_samples(face, surf)
         outer = BRepTools.OuterWire_s(face)
         wires = []
         wexp = TopExp_Explorer(face, TopAbs_WIRE)
