@@ -1,0 +1,527 @@
+"""3D finishing strategies on a triangle mesh: raster, waterline, steep/shallow and scallop.
+
+All strategies produce cutter-location (tip) paths from the exact drop-cutter
+(:mod:`cam.dropcutter`) or waterline (:mod:`cam.waterline`) kernels, so no point of a cutting
+move gouges the mesh; between two CL points the path is straight and refined until the
+chord error against the CL surface is below ``tolerance``.
+
+* ``raster``: parallel passes at ``angle`` degrees, ``zigzag`` or ``oneway``, adaptive
+  sampling along each pass (a segment is halved while its midpoint's drop height deviates
+  from the chord by more than the tolerance, as OpenCAMLib's adaptive path drop-cutter),
+  then collinear points are filtered out (within a quarter of the tolerance).
+* ``waterline``: closed z-level loops every ``stepdown`` mm from the top of the mesh down.
+* ``steep-shallow``: waterline loops where the surface is steeper than ``steep_angle``
+  degrees, raster where it is shallower (each kept where its own kind is the right one).
+* ``scallop``: ball cutters only. Raster passes whose spacing follows the target cusp
+  height: the CL surface of a ball is the part's offset surface (ball centre = tip + R),
+  so the spacing of the next pass is set from the local slope and curvature of that offset
+  surface across the pass (:func:`cam.scallop.stepover_for_cusp`), the smallest over the pass.
+
+Boundary: by default the part's silhouette (a pass is cut only where the cutter touches the
+mesh); with ``region`` only where the cutter axis is inside that closed polygon / Contour.
+Linking: a pass starts and ends with a rapid at ``safe_z`` and a plunge at the ``plunge`` feed
+from 1 mm above its first point; consecutive zig-zag passes closer than two stepovers are
+joined along the surface (the link itself is drop-cutter sampled, so it does not gouge).
+"""
+from __future__ import annotations
+
+import logging
+import math
+from enum import Enum
+
+import numpy as np
+from numba import njit
+
+from cam import scallop as _scallop
+from cam.cutters import Ball, Cutter
+from cam.dropcutter import MeshIndex
+from cam.errors import InvalidInput
+from cam.toolpath import Toolpath, ToolpathBuilder
+from cam.waterline import waterline
+
+__all__ = ["finish", "FinishOp", "Pattern"]
+
+log = logging.getLogger(__name__)
+
+_NONE = -1e300  # drop-height sentinel: the cutter touches nothing here
+_APPROACH = 1.0  # mm above the first CL point where a plunge starts
+
+
+class FinishOp(str, Enum):
+    RASTER = "raster"
+    WATERLINE = "waterline"
+    SCALLOP = "scallop"
+    STEEP_SHALLOW = "steep-shallow"
+
+
+class Pattern(str, Enum):
+    ZIGZAG = "zigzag"
+    ONEWAY = "oneway"
+
+
+def _enum(cls, value, what):
+    if isinstance(value, cls):
+        return value
+    try:
+        return cls(str(value).lower())
+    except ValueError:
+        valid = ", ".join(m.value for m in cls)
+        raise InvalidInput(f"unknown {what} {value!r}; valid: {valid}") from None
+
+
+def _positive(name, v, *, allow_none=True):
+    if v is None and allow_none:
+        return None
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name} must be a number, got {v!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise InvalidInput(f"{name} must be positive, got {v!r}")
+    return v
+
+
+# ----------------------------------------------------------------------------- helpers
+@njit(cache=True)
+def _pip(px, py, poly):
+    """Even-odd point-in-polygon for many points against one closed polygon (K, 2)."""
+    n = px.shape[0]
+    k = poly.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        x = px[i]
+        y = py[i]
+        c = False
+        for a in range(k):
+            b = a + 1 if a + 1 < k else 0
+            ya = poly[a, 1]
+            yb = poly[b, 1]
+            if (ya > y) != (yb > y):
+                xa = poly[a, 0]
+                xb = poly[b, 0]
+                if x < xa + (y - ya) * (xb - xa) / (yb - ya):
+                    c = not c
+        out[i] = c
+    return out
+
+
+@njit(cache=True)
+def _simplify(P, tol):
+    """Drop points within ``tol`` of the chord between their kept neighbours (greedy, 3D)."""
+    n = P.shape[0]
+    keep = np.zeros(n, dtype=np.bool_)
+    if n == 0:
+        return keep
+    keep[0] = True
+    keep[n - 1] = True
+    a = 0
+    i = 2
+    while i < n:
+        # can the chord a..i replace every point strictly between?
+        ok = True
+        dx = P[i, 0] - P[a, 0]
+        dy = P[i, 1] - P[a, 1]
+        dz = P[i, 2] - P[a, 2]
+        L2 = dx * dx + dy * dy + dz * dz
+        for k in range(a + 1, i):
+            qx = P[k, 0] - P[a, 0]
+            qy = P[k, 1] - P[a, 1]
+            qz = P[k, 2] - P[a, 2]
+            t = (qx * dx + qy * dy + qz * dz) / L2 if L2 > 0 else 0.0
+            if t < 0.0 or t > 1.0:
+                ok = False
+                break
+            ex = qx - t * dx
+            ey = qy - t * dy
+            ez = qz - t * dz
+            if ex * ex + ey * ey + ez * ez > tol * tol:
+                ok = False
+                break
+        if not ok:
+            keep[i - 1] = True
+            a = i - 1
+        i += 1
+    return keep
+
+
+def _region_polygon(region):
+    if region is None:
+        return None
+    from cam.contour import Contour
+
+    if isinstance(region, Contour):
+        if not region.closed:
+            raise InvalidInput("the finishing region must be a closed contour")
+        poly = region.sample(1e-3)
+    else:
+        poly = np.asarray(region, dtype=float)
+    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3 or not np.all(np.isfinite(poly)):
+        raise InvalidInput("region must be a closed Contour or an (N >= 3, 2) polygon in mm")
+    return np.ascontiguousarray(poly)
+
+
+class _Pass:
+    """Adaptive drop-cutter sampling of one straight line, split where it leaves the boundary."""
+
+    def __init__(self, idx: MeshIndex, tol: float, poly):
+        self.idx = idx
+        self.tol = tol
+        self.poly = poly
+        # base step: a fraction of the cutter so small features are seen before refinement
+        self.base = max(min(0.25 * idx.R, 1.0), 4.0 * tol)
+        self.min_step = max(tol, 1e-3)
+
+    def sample(self, p0, p1):
+        """CL polylines (list of (K, 3)) along p0 -> p1 (XY), inside the boundary."""
+        p0 = np.asarray(p0, float)
+        p1 = np.asarray(p1, float)
+        L = float(np.hypot(*(p1 - p0)))
+        n = max(2, int(math.ceil(L / self.base)) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        z = self.idx.drop(p0 + t[:, None] * (p1 - p0), floor=_NONE)
+        min_dt = self.min_step / max(L, 1e-12)
+        for _ in range(12):
+            ok = (z[:-1] > _NONE) & (z[1:] > _NONE)
+            gap = np.diff(t)
+            cand = ok & (gap > 2.0 * min_dt)
+            if not cand.any():
+                break
+            tm = 0.5 * (t[:-1] + t[1:])[cand]
+            zm = self.idx.drop(p0 + tm[:, None] * (p1 - p0), floor=_NONE)
+            dev = np.abs(zm - 0.5 * (z[:-1][cand] + z[1:][cand]))
+            add = dev > self.tol
+            if not add.any():
+                break
+            t = np.concatenate([t, tm[add]])
+            z = np.concatenate([z, zm[add]])
+            o = np.argsort(t, kind="stable")
+            t, z = t[o], z[o]
+        xy = p0 + t[:, None] * (p1 - p0)
+        good = z > _NONE
+        if self.poly is not None:
+            good &= _pip(np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), self.poly)
+        out = []
+        for a, b in _runs(good):
+            if b - a < 2:
+                continue
+            P = np.column_stack([xy[a:b], z[a:b]])
+            keep = _simplify(P, 0.25 * self.tol)
+            out.append(P[keep])
+        return out
+
+
+def _runs(mask):
+    """Half-open index ranges of consecutive True values."""
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    d = np.diff(m)
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def _frame(idx: MeshIndex, angle_deg: float):
+    a = math.radians(angle_deg)
+    u = np.array([math.cos(a), math.sin(a)])
+    v = np.array([-math.sin(a), math.cos(a)])
+    x0, y0, _, x1, y1, _ = idx.bbox
+    R = idx.R
+    corners = np.array([[x0 - R, y0 - R], [x1 + R, y0 - R], [x1 + R, y1 + R], [x0 - R, y1 + R]])
+    pu, pv = corners @ u, corners @ v
+    return u, v, (pu.min(), pu.max()), (pv.min(), pv.max())
+
+
+def _slopes(idx: MeshIndex, xy, h, direction):
+    """Slope and curvature of the CL surface along ``direction`` at ``xy`` (central differences)."""
+    zc = idx.drop(xy, floor=_NONE)
+    zp = idx.drop(xy + h * direction, floor=_NONE)
+    zm = idx.drop(xy - h * direction, floor=_NONE)
+    ok = (zc > _NONE) & (zp > _NONE) & (zm > _NONE)
+    d1 = np.where(ok, (zp - zm) / (2 * h), 0.0)
+    d2 = np.where(ok, (zp - 2 * zc + zm) / (h * h), 0.0)
+    return d1, d2, ok
+
+
+class _Emitter:
+    """Turns CL polylines into moves: safe-height retracts, plunges, surface links."""
+
+    def __init__(self, idx, b: ToolpathBuilder, *, feed, plunge, safe_z, link_max, sampler):
+        self.idx, self.b = idx, b
+        self.feed, self.plunge, self.safe_z = feed, plunge, safe_z
+        self.link_max = link_max
+        self.sampler = sampler
+        self.at_safe = True
+
+    def retract(self):
+        if not self.at_safe:
+            p = self.b.position
+            self.b.rapid_to([p[0], p[1], self.safe_z])
+            self.at_safe = True
+
+    def path(self, P, *, link=False):
+        """Cut along polyline P ((K, 3)); ``link`` allows a surface link from the last point."""
+        if len(P) == 0:
+            return
+        if link and not self.at_safe and self.sampler is not None:
+            here = self.b.position
+            gap = float(np.hypot(*(P[0, :2] - here[:2])))
+            if gap <= self.link_max:
+                seg = self.sampler.sample(here[:2], P[0, :2])
+                if len(seg) == 1 and np.allclose(seg[0][0, :2], here[:2]) and \
+                        np.allclose(seg[0][-1, :2], P[0, :2]):
+                    self.b.lines_to(seg[0][1:-1], self.feed)
+                    self.b.lines_to(P, self.feed)
+                    return
+        self.retract()
+        self.b.rapid_to([P[0, 0], P[0, 1], self.safe_z])
+        self.b.rapid_to([P[0, 0], P[0, 1], min(self.safe_z, P[0, 2] + _APPROACH)])
+        self.b.line_to(P[0], self.plunge)
+        self.b.lines_to(P[1:], self.feed)
+        self.at_safe = False
+
+
+def _raster(idx, em: _Emitter, sampler: _Pass, *, stepover, angle, pattern, progress, lo=0.0, hi=1.0,
+            keep=None, spacing=None):
+    u, v, (u0, u1), (v0, v1) = _frame(idx, angle)
+    vs = []
+    if spacing is None:
+        n = max(1, int(math.ceil((v1 - v0) / stepover)))
+        vs = list(v0 + (np.arange(n + 1)) * ((v1 - v0) / n))
+    k = 0
+    vcur = v0
+    while True:
+        if spacing is None:
+            if k >= len(vs):
+                break
+            vcur = vs[k]
+        elif vcur > v1 + 1e-9:
+            break
+        p0 = u0 * u + vcur * v
+        p1 = u1 * u + vcur * v
+        segs = sampler.sample(p0, p1)
+        if keep is not None:
+            segs = [s for seg in segs for s in keep(seg)]
+        forward = pattern is Pattern.ONEWAY or k % 2 == 0
+        if not forward:
+            segs = [s[::-1] for s in segs[::-1]]
+        for i, s in enumerate(segs):
+            em.path(s, link=(i == 0 and pattern is Pattern.ZIGZAG))
+        if progress is not None:
+            progress(lo + (hi - lo) * min(1.0, (vcur - v0) / max(v1 - v0, 1e-12)), "raster")
+        if spacing is not None:
+            vcur += spacing(p0, p1, vcur)
+        k += 1
+    em.retract()
+
+
+def _levels(idx: MeshIndex, stepdown: float):
+    top, bot = idx.zmax, idx.zmin
+    n = max(1, int(math.ceil((top - bot) / stepdown)))
+    # from just below the top down to the bottom, evenly spaced
+    return [top - (i + 1) * (top - bot) / n for i in range(n)]
+
+
+def _waterlines(idx, em: _Emitter, *, stepdown, sampling, progress, lo=0.0, hi=1.0, keep=None):
+    levels = _levels(idx, stepdown)
+    for i, z in enumerate(levels):
+        for loop in waterline(idx, idx.cutter, z, sampling=sampling):
+            parts = keep(loop) if keep is not None else [loop]
+            for part in parts:
+                em.path(part)
+            em.retract()
+        if progress is not None:
+            progress(lo + (hi - lo) * (i + 1) / len(levels), f"waterline z={z:.3f}")
+    em.retract()
+
+
+def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdown=None,
+           angle: float = 0.0, feed: float = 1000.0, plunge: float = 300.0, rpm: float = 10000,
+           safe_z=None, tolerance: float = 0.01, region=None, pattern="zigzag", progress=None,
+           steep_angle: float = 45.0, sampling=None, tool: int = 1) -> Toolpath:
+    """A 3D finishing tool path over a triangle mesh.
+
+    Parameters
+    ----------
+    op : {"raster", "waterline", "scallop", "steep-shallow"} or FinishOp
+    triangles : (M, 3, 3) float64 or MeshIndex
+        The part's surface (mm).
+    cutter : Cutter
+    stepover : float, optional
+        Distance between raster passes (mm). Default: from ``scallop`` when given (flat-surface
+        formula), else 10 % of the cutter diameter.
+    scallop : float, optional
+        Target cusp height (mm). Required for ``op="scallop"`` (default there 0.01 mm).
+    stepdown : float, optional
+        Distance between waterline levels (mm); default 10 % of the diameter.
+    angle : float
+        Raster direction in degrees from +X.
+    feed, plunge : float
+        Cutting and plunging feed rates (mm/min).
+    rpm : float
+        Spindle speed recorded on every move.
+    safe_z : float, optional
+        Retract height (mm); default 5 mm above the top of the mesh. Must be above it.
+    tolerance : float
+        Chord tolerance of the CL path against the CL surface (mm).
+    region : Contour or (K, 2) array, optional
+        Closed boundary for the cutter axis; default the part's silhouette.
+    pattern : {"zigzag", "oneway"}
+    progress : callable(done: float, message: str), optional
+        Called as the work advances (0..1).
+    steep_angle : float
+        ``steep-shallow``: surfaces steeper than this (degrees) get waterline passes.
+    sampling : float, optional
+        Waterline fibre spacing (mm); default ``max(tolerance * 20, diameter / 40)``.
+    tool : int
+        Tool number recorded on the moves.
+
+    Returns
+    -------
+    Toolpath
+        Tip (CL) positions; one named operation ``finish-<op>``. Empty when the cutter never
+        touches the mesh inside the region.
+
+    Raises
+    ------
+    InvalidInput
+        Unknown op or pattern (the valid names are listed), non-positive sizes or feeds,
+        ``scallop`` with a cutter that is not a ball, ``safe_z`` below the top of the mesh.
+    """
+    op = _enum(FinishOp, op, "finishing operation")
+    pattern = _enum(Pattern, pattern, "raster pattern")
+    if not isinstance(cutter, Cutter):
+        raise InvalidInput(f"cutter must be a Flat, Ball, Bull or Vee, got {type(cutter).__name__}")
+    tolerance = _positive("tolerance", tolerance, allow_none=False)
+    feed = _positive("feed", feed, allow_none=False)
+    plunge = _positive("plunge feed", plunge, allow_none=False)
+    stepover = _positive("stepover", stepover)
+    scallop = _positive("scallop height", scallop)
+    stepdown = _positive("stepdown", stepdown)
+    sampling = _positive("sampling", sampling)
+    try:
+        angle = float(angle)
+        steep_angle = float(steep_angle)
+        rpm = float(rpm)
+    except (TypeError, ValueError):
+        raise InvalidInput("angle, steep_angle and rpm must be numbers") from None
+    if not (0.0 < steep_angle < 90.0):
+        raise InvalidInput(f"steep angle must lie in (0, 90) degrees, got {steep_angle:g}")
+    if op is FinishOp.SCALLOP and not isinstance(cutter, Ball):
+        raise InvalidInput(f"scallop finishing needs a ball cutter, got {cutter.spec()}")
+    if stepover is not None and stepover > cutter.diameter:
+        raise InvalidInput(f"stepover {stepover:g} mm exceeds the cutter diameter {cutter.diameter:g} mm")
+    idx = triangles if isinstance(triangles, MeshIndex) else MeshIndex(triangles, cutter)
+    if idx.cutter != cutter:
+        raise InvalidInput("the MeshIndex was built for a different cutter")
+    poly = _region_polygon(region)
+    R = cutter.radius
+    if stepover is None:
+        if scallop is not None and isinstance(cutter, Ball):
+            stepover = min(_scallop.stepover_for_cusp(R, min(scallop, 0.999 * R)), cutter.diameter)
+        else:
+            stepover = 0.1 * cutter.diameter
+    if stepdown is None:
+        stepdown = 0.1 * cutter.diameter
+    if sampling is None:
+        sampling = max(20 * tolerance, cutter.diameter / 40)
+    top = idx.zmax if idx.n_triangles else 0.0
+    if safe_z is None:
+        safe_z = top + 5.0
+    safe_z = float(safe_z)
+    if not math.isfinite(safe_z) or safe_z <= top:
+        raise InvalidInput(f"safe height {safe_z:g} mm must be above the top of the part ({top:g} mm)")
+    b = ToolpathBuilder((0.0, 0.0, safe_z), tool=int(tool), spindle=rpm)
+    b.begin_op(f"finish-{op.value}")
+    if idx.n_triangles == 0:
+        return b.build()
+    sampler = _Pass(idx, tolerance, poly)
+    em = _Emitter(idx, b, feed=feed, plunge=plunge, safe_z=safe_z,
+                  link_max=2.0 * stepover + 1e-9, sampler=sampler)
+    if op is FinishOp.RASTER:
+        _raster(idx, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress)
+    elif op is FinishOp.WATERLINE:
+        _waterlines(idx, em, stepdown=stepdown, sampling=sampling, progress=progress,
+                    keep=_region_keep(poly))
+    elif op is FinishOp.STEEP_SHALLOW:
+        steep = math.tan(math.radians(steep_angle))
+        h = max(0.05, tolerance)
+        _raster(idx, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress,
+                hi=0.5, keep=_slope_keep(idx, h, steep, shallow=True))
+        em.link_max = 0.0
+        _waterlines(idx, em, stepdown=stepdown, sampling=sampling, progress=progress, lo=0.5,
+                    keep=_slope_keep(idx, h, steep, shallow=False, poly=poly))
+    else:
+        target = scallop if scallop is not None else 0.01
+        if target >= R:
+            raise InvalidInput(f"scallop height {target:g} mm must be below the ball radius {R:g} mm")
+        _raster(idx, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress,
+                spacing=_scallop_spacing(idx, R, target, angle, tolerance))
+    if progress is not None:
+        progress(1.0, "done")
+    return b.build()
+
+
+def _region_keep(poly):
+    if poly is None:
+        return None
+
+    def keep(P):
+        inside = _pip(np.ascontiguousarray(P[:, 0]), np.ascontiguousarray(P[:, 1]), poly)
+        return [P[a:b] for a, b in _runs(inside) if b - a >= 2]
+    return keep
+
+
+def _slope_keep(idx, h, steep, *, shallow, poly=None):
+    """Split polylines into the parts whose CL surface is shallow (or steep)."""
+
+    def keep(P):
+        xy = np.ascontiguousarray(P[:, :2])
+        gx, _, okx = _slopes(idx, xy, h, np.array([1.0, 0.0]))
+        gy, _, oky = _slopes(idx, xy, h, np.array([0.0, 1.0]))
+        # a missing neighbour (the edge of the silhouette) counts as steep
+        g = np.where(okx & oky, np.hypot(gx, gy), np.inf)
+        m = g < steep if shallow else g >= steep
+        if poly is not None:
+            m &= _pip(np.ascontiguousarray(P[:, 0]), np.ascontiguousarray(P[:, 1]), poly)
+        return [P[a:b] for a, b in _runs(m) if b - a >= 2]
+    return keep
+
+
+def _scallop_spacing(idx, R, target, angle, tol):
+    """Next-pass spacing (mm, horizontal) so the cusp stays below ``target`` along the pass."""
+    s_flat = _scallop.stepover_for_cusp(R, target)
+    a = math.radians(angle)
+    v = np.array([-math.sin(a), math.cos(a)])
+
+    def spacing(p0, p1, vcur):
+        L = float(np.hypot(*(p1 - p0)))
+        n = max(2, int(math.ceil(L / max(0.25 * R, 0.05))) + 1)
+        t = np.linspace(0, 1, n)
+        xy = p0 + t[:, None] * (p1 - p0)
+        # probe the offset surface half a flat stepover ahead, where the cusp will form
+        h = max(0.25 * s_flat, 10 * tol)
+        xy = np.ascontiguousarray(xy + 0.5 * s_flat * v)
+        d1, d2, ok = _slopes(idx, xy, h, v)
+        if not ok.any():
+            return s_flat
+        d1, d2 = d1[ok], d2[ok]
+        # curvature of the offset (ball-centre) curve across the pass; convex when z'' < 0
+        k_off = -d2 / (1.0 + d1 * d1) ** 1.5
+        with np.errstate(divide="ignore"):
+            rho_off = np.where(np.abs(k_off) > 1e-9, 1.0 / np.abs(k_off), np.inf)
+        step = np.empty(len(d1))
+        for i in range(len(d1)):
+            if not math.isfinite(rho_off[i]):
+                s = s_flat
+            elif k_off[i] > 0:  # convex: surface radius = offset radius - R
+                rho = rho_off[i] - R
+                s = s_flat if rho <= 1e-6 else _scallop.stepover_for_cusp(R, target, curvature=1.0 / rho)
+            else:  # concave: surface radius = offset radius + R
+                rho = rho_off[i] + R
+                s = _scallop.stepover_for_cusp(R, target, curvature=-1.0 / rho)
+            # arc length on the surface -> ball-centre arc -> horizontal step across the pass
+            scale = 1.0
+            if math.isfinite(rho_off[i]) and k_off[i] > 0 and rho_off[i] - R > 1e-6:
+                scale = rho_off[i] / (rho_off[i] - R)
+            elif math.isfinite(rho_off[i]) and k_off[i] < 0:
+                scale = rho_off[i] / (rho_off[i] + R)
+            step[i] = s * scale / math.sqrt(1.0 + d1[i] * d1[i])
+        return float(max(min(step.min(), s_flat), 1e-3))
+    return spacing
