@@ -82,13 +82,16 @@ class _Progress:
               help="Write every line sent and every response, with timestamps, to FILE (JSON; also on failure).")
 @click.option("--machine", default="grbl", show_default=True, metavar="PROFILE",
               help="Machine profile: grbl, grblhal or a .toml file; $I and $$ from the controller refine it.")
+@click.option("--connect-timeout", type=click.FloatRange(min=0.01), default=2.5, show_default=True, metavar="S",
+              help="Seconds to wait for the banner after opening (boards reset on open), and again after "
+                   "the soft reset sent when none came.")
 @click.option("--allow-alarm", is_flag=True,
               help="Start even when the controller is in Alarm (the file must home with $H or unlock with $X).")
 @click.option("--no-wait", is_flag=True, help="Return after the last ok instead of waiting for the job to finish.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object on stdout.")
 @click.pass_context
 def command(ctx, file, url, baud, protocol, on_error, timeout, check, from_line, safe_z, json_log, machine,
-            allow_alarm, no_wait, as_json):
+            connect_timeout, allow_alarm, no_wait, as_json):
     """Stream a G-code FILE to a GRBL 1.1 (or grblHAL) controller without losing a line.
 
     Lines are cleaned (comments, spaces) and checked against the controller's 80-character
@@ -136,7 +139,8 @@ def command(ctx, file, url, baud, protocol, on_error, timeout, check, from_line,
     res = None
     failure: MachineError | None = None
     try:
-        info = connect(port, url=url, profile=profile, allow_alarm=allow_alarm)
+        info = connect(port, url=url, profile=profile, allow_alarm=allow_alarm, banner_timeout=connect_timeout,
+                       reply_timeout=max(timeout, 1.0))
         meta["controller"] = {"banner": info.banner, "version": info.version, "options": info.build_options,
                               "state": info.state}
         if info.profile.line_chars < profile.line_chars:

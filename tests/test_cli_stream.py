@@ -22,7 +22,7 @@ def test_help_explains_every_option():
     r = CliRunner().invoke(cli, ["stream", "--help"])
     assert r.exit_code == 0
     for opt in ("--port", "--baud", "--protocol", "--on-error", "--timeout", "--check", "--from-line",
-                "--safe-z", "--json-log", "--machine", "--allow-alarm", "--no-wait", "--json"):
+                "--safe-z", "--json-log", "--machine", "--connect-timeout", "--allow-alarm", "--no-wait", "--json"):
         assert opt in r.output
     assert "[default:" in r.output and "char-count" in r.output and "130" in r.output
 
@@ -51,7 +51,7 @@ def test_stream_ok_with_json_summary_and_log(nc, tmp_path, capsys):
     ("grblsim://?drop_after=10", [], 6, ["port lost", "last acknowledged line 11", "--from-line 12"]),
     ("grblsim://?hang_at=10", ["--timeout", "0.3"], 7, ["no answer for 0.3 s"]),
     ("grblsim://?error_at=10", ["--check"], 8, ["check mode found 1 bad line", "line 11"]),
-    ("grblsim://?banner=0&seed=1", [], 0, []),               # no auto-reset: a soft reset wakes it
+    ("grblsim://?banner=0&seed=1", ["--connect-timeout", "0.2"], 0, []),               # no auto-reset: a soft reset wakes it
     ("grblsim://?homing=1", [], 4, ["Alarm state", "--allow-alarm"]),
     ("grblsim://?nope=1", [], 10, ["unknown grblsim option 'nope'"]),
     ("grblsim://?error_at=10", ["--on-error", "continue"], 0, ["line 11: error:20"]),

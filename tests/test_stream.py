@@ -229,7 +229,7 @@ def test_alarm_state_refused_unless_allowed():
 
 
 def test_real_timing_with_baud_completes_and_waits_for_idle():
-    lines = ["G21 G90", "G1 F600"] + [f"G1 X{i * 0.5:.1f}" for i in range(10)]
+    lines = ["G21 G90", "G1 F600"] + [f"G1 X{i * 0.2:.1f}" for i in range(10)]
     res, err, log, sim, _ = run("grblsim://?timing=real&baud=115200", lines)
     assert err is None
-    assert res.last_status.state == "Idle" and res.last_status.mpos[0] == pytest.approx(4.5)
+    assert res.last_status.state == "Idle" and res.last_status.mpos[0] == pytest.approx(1.8)

@@ -211,8 +211,9 @@ class GrblSim:
         if self._out:
             cands.append(self._out[0][0])
         if self._link:
-            t_first, data, dt, idx = self._link[0]
-            cands.append(t_first + dt * idx)
+            t = self._next_link_event()
+            if t is not None:
+                cands.append(t)
         if self.planner.blocks and not self.instant:
             b = self.planner.blocks[0]
             cands.append(b.t_start + b.duration if b.started else now)
@@ -221,6 +222,18 @@ class GrblSim:
         if self._hold_stop < math.inf and self._hold_stop > now:
             cands.append(self._hold_stop)
         return min(cands) if cands else None
+
+    def _next_link_event(self) -> float | None:
+        """Arrival time of the next byte on the link that makes the controller answer."""
+        for t_first, data, dt, idx in self._link:
+            best = None
+            for marker in (b"\n", b"\r", b"?", b"\x18"):
+                i = data.find(marker, idx)
+                if i >= 0 and (best is None or i < best):
+                    best = i
+            if best is not None:
+                return t_first + dt * best
+        return None
 
     # ================================================================ state
     @property
