@@ -16,6 +16,7 @@ __all__ = ["read_curves"]
 
 def _dxf_curves(path: str, chord: float) -> list:
     import ezdxf
+    from ezdxf import path as ezpath
 
     try:
         doc = ezdxf.readfile(path)
@@ -27,9 +28,8 @@ def _dxf_curves(path: str, chord: float) -> list:
         if kind not in ("LINE", "POLYLINE", "LWPOLYLINE", "ARC", "CIRCLE", "SPLINE", "ELLIPSE"):
             continue
         try:
-            pts = np.array([tuple(v) for v in e.flattening(chord)] if kind != "LINE"
-                           else [tuple(e.dxf.start), tuple(e.dxf.end)], dtype=float)
-        except AttributeError:  # pragma: no cover - very old ezdxf entity without flattening
+            pts = np.array([tuple(v) for v in ezpath.make_path(e).flattening(chord)], dtype=float)
+        except (TypeError, ValueError):  # pragma: no cover - entity ezdxf cannot turn into a path
             continue
         if pts.ndim == 2 and len(pts) >= 2:
             out.append(pts[:, :3] if pts.shape[1] >= 3 else np.c_[pts, np.zeros(len(pts))])

@@ -169,10 +169,10 @@ def develop(c1, c2, *, n: int = 101, scan: int = 400) -> DevSurf:
             sign = np.nonzero(np.sign(fn[:-1]) * np.sign(fn[1:]) < 0)[0]
 
             def g(t, i=i):
-                return float(_det(D1[i:i + 1], c2.d(t), c2(t) - P1[i]))
+                return float(_det(D1[i:i + 1], c2.d(t), c2(t) - P1[i])[0])
 
             for k in sign:
-                roots.append(brentq(g, tg[k], tg[k + 1], xtol=1e-15, rtol=4e-16, maxiter=200))
+                roots.append(brentq(g, tg[k], tg[k + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
         if t_prev is not None:
             roots = [r for r in roots if r >= t_prev - 1e-12]
         if not roots:

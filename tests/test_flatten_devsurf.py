@@ -1,0 +1,181 @@
+"""Developable surface between two curves, face classification, and `chipload develop`."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cam.errors import FlattenError, InvalidInput
+from cam.flatten.classify import FaceClass, angle_defect, classify_samples
+from cam.flatten.devsurf import Curve, develop
+
+
+def circle_arc(r, z, sweep, phase=0.0):
+    return Curve(lambda s: np.stack([r * np.cos(phase + sweep * s), r * np.sin(phase + sweep * s),
+                                     np.full_like(s, z)], axis=1),
+                 lambda s: np.stack([-r * sweep * np.sin(phase + sweep * s), r * sweep * np.cos(phase + sweep * s),
+                                     np.zeros_like(s)], axis=1))
+
+
+@pytest.mark.parametrize("sweep", [math.pi / 2, 1.5 * math.pi])
+def test_cone_frustum_between_two_circles(sweep):
+    r1, r2, h = 10.0, 4.0, 20.0
+    ds = develop(circle_arc(r1, 0.0, sweep), circle_arc(r2, h, sweep), n=91)
+    # rulings are the cone's generators: same angle on both circles
+    assert np.abs(ds.t - ds.s).max() < 1e-9
+    assert ds.max_strain < 1e-9 and np.abs(ds.residual).max() < 1e-9
+    sin_a = (r1 - r2) / math.hypot(h, r1 - r2)
+    rho1, rho2 = r1 / sin_a, r2 / sin_a
+    # the flat boundaries are concentric arcs of the slant radii around the flattened apex
+    cen = np.linalg.lstsq(np.c_[2 * ds.strip.a, np.ones(len(ds.s))], (ds.strip.a ** 2).sum(axis=1),
+                          rcond=None)[0][:2]
+    # polygon vertices lie on the exact circles (each quad is a planar trapezoid)
+    assert np.abs(np.hypot(*(ds.strip.a - cen).T) - rho1).max() < 1e-9 * rho1
+    assert np.abs(np.hypot(*(ds.strip.b - cen).T) - rho2).max() < 1e-9 * rho1
+    ang = np.unwrap(np.arctan2(*(ds.strip.a - cen).T[::-1]))
+    # chords of the 3D polygon keep their length: 2 r1 sin(d/2) = 2 rho1 sin(d'/2)
+    d = sweep / (len(ds.s) - 1)
+    assert abs(ang[-1] - ang[0]) == pytest.approx((len(ds.s) - 1) * 2 * math.asin(sin_a * math.sin(d / 2)), rel=1e-9)
+    assert abs(ang[-1] - ang[0]) == pytest.approx(sweep * sin_a, rel=1e-3)
+
+
+def _helix(a=10.0, b=3.0, turns=1.2, far=0.0):
+    T = 2 * math.pi * turns
+    c = math.hypot(a, b)
+
+    def f(s):
+        t = T * s
+        p = np.stack([a * np.cos(t), a * np.sin(t), b * t], axis=1)
+        d = np.stack([-a * np.sin(t), a * np.cos(t), np.full_like(t, b)], axis=1) / c
+        return p + far * d
+
+    def df(s):
+        t = T * s
+        d = np.stack([-a * np.sin(t), a * np.cos(t), np.full_like(t, b)], axis=1) * T
+        k = np.stack([-a * np.cos(t), -a * np.sin(t), np.zeros_like(t)], axis=1) * T / c
+        return d + far * k
+
+    return Curve(f, df)
+
+
+def test_tangent_developable_of_helix_recovered_from_two_curves():
+    """Two curves on a helix's tangent developable: the rulings found are its tangent lines."""
+    # both curves away from the edge of regression (the helix itself), where rulings are tangent
+    # to the curve and the determinant has a double root
+    L1, L2 = 3.0, 12.0
+    ds = develop(_helix(far=L1), _helix(far=L2), n=200)
+    d = ds.b - ds.a
+    assert ds.skipped == 0
+    assert np.abs(np.linalg.norm(d, axis=1) - (L2 - L1)).max() < 1e-6
+    assert np.abs(ds.t - ds.s).max() < 1e-9
+    # strain of the discrete strip: fifth order in the ruling spacing, far below 1e-9
+    assert ds.max_strain < 1e-9
+    la3 = np.linalg.norm(np.diff(ds.a, axis=0), axis=1)
+    la2 = np.linalg.norm(np.diff(ds.strip.a, axis=0), axis=1)
+    assert np.abs(la2 - la3).max() < 1e-9
+
+
+def test_skew_lines_span_no_developable():
+    a = np.array([[0.0, 0, 0], [10, 0, 0]])
+    b = np.array([[0.0, 5, 3], [0, 15, 3]])
+    with pytest.raises(FlattenError, match="no developable"):
+        develop(a, b)
+
+
+def test_planar_curves_give_flat_copy():
+    c1 = np.array([[0.0, 0, 0], [10, 0, 0], [20, 2, 0]])
+    c2 = np.array([[0.0, 10, 0], [10, 12, 0], [20, 11, 0]])
+    ds = develop(c1, c2, n=30)
+    assert ds.max_strain < 1e-12
+    assert ds.outline.area > 150
+
+
+def test_develop_rejects_bad_input():
+    with pytest.raises(InvalidInput):
+        develop(np.zeros((1, 3)), np.ones((3, 3)))
+    with pytest.raises(InvalidInput):
+        develop(np.zeros((3, 2)), np.ones((3, 3)))
+    with pytest.raises(InvalidInput):
+        develop(np.zeros((3, 3)), np.ones((3, 3)), n=1)
+
+
+@pytest.mark.parametrize("K,expected", [(0.0, FaceClass.DEVELOPABLE), (1e-12, FaceClass.DEVELOPABLE),
+                                        (1.0 / 100.0, FaceClass.NOT_DEVELOPABLE)])
+def test_classify_samples_is_scale_aware(K, expected):
+    for scale in (1.0, 1000.0):
+        area = 100.0 * scale ** 2
+        k = np.full(16, K / scale ** 2)
+        w = np.full(16, area / 16)
+        assert classify_samples(k, w, area=area) is expected
+
+
+def test_classify_real_bspline_faces():
+    from build123d import Box, Sphere
+
+    from exchange.sheet import sheet_model
+    from tests.conftest import EXAMPLES
+
+    from exchange.read import read_shape
+
+    m = sheet_model(read_shape(EXAMPLES / "freeform.step").shape)
+    from cam.flatten.classify import classify_face
+
+    classes = sorted(classify_face(f) for f in m.faces)
+    assert classes.count("plane") == 5 and classes.count("not developable") == 1
+    sph = sheet_model(Sphere(10).wrapped)
+    assert [classify_face(f) for f in sph.faces] == ["not developable"]
+    assert {classify_face(f) for f in sheet_model(Box(1, 2, 3).wrapped).faces} == {"plane"}
+
+
+def test_angle_defect_is_zero_inside_a_developable_mesh():
+    from tests.test_flatten_mesh import hyperboloid
+
+    V, F = hyperboloid(0.0)
+    d = angle_defect(V, F)
+    interior = np.abs(d) < 3.0  # boundary vertices carry pi - angles
+    n = 16
+    idx = np.arange(len(V)).reshape(-1, n)[1:-1, 1:-1].ravel()
+    assert np.abs(d[idx]).max() < 1e-12
+    V, F = hyperboloid(60.0)
+    assert np.abs(angle_defect(V, F)[idx]).max() > 1e-3
+    assert interior.any()
+
+
+def test_cli_develop_from_dxf(tmp_path):
+    import ezdxf
+
+    from cli.main import cli
+
+    doc = ezdxf.new("R2010")
+    msp = doc.modelspace()
+    t = np.linspace(0, math.pi, 181)
+    msp.add_polyline3d([(10 * math.cos(a), 10 * math.sin(a), 0.0) for a in t])
+    msp.add_polyline3d([(4 * math.cos(a), 4 * math.sin(a), 20.0) for a in t])
+    src = tmp_path / "curves.dxf"
+    doc.saveas(src)
+    out, png = tmp_path / "dev.dxf", tmp_path / "dev.png"
+    r = CliRunner().invoke(cli, ["develop", str(src), "-o", str(out), "--png", str(png), "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    sin_a = 6 / math.hypot(20, 6)
+    # half the frustum's lateral area (polygon inscribed in the arcs: within sampling error)
+    area = 0.5 * math.pi * sin_a * ((10 / sin_a) ** 2 - (4 / sin_a) ** 2)
+    assert rep["area_flat"] == pytest.approx(area, rel=1e-3)
+    assert rep["max_strain"] < 1e-6
+    assert rep["boundary_length_flat"] == pytest.approx(rep["boundary_length_3d"], rel=1e-9)
+    assert out.exists() and png.exists()
+    r = CliRunner().invoke(cli, ["develop", str(src), "--second", "5"])
+    assert r.exit_code == 2 and "0..1" in r.output
+
+
+def test_cli_develop_errors(tmp_path):
+    from cli.main import main
+
+    assert main(["develop", str(tmp_path / "none.dxf")]) == 1
+    bad = tmp_path / "c.txt"
+    bad.write_text("x")
+    assert main(["develop", str(bad)]) == 1
+    assert CliRunner().invoke(__import__("cli.main").main.cli, ["develop", "--help"]).exit_code == 0
