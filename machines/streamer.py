@@ -279,6 +279,7 @@ class Streamer:
         self._result: StreamResult | None = None
         self._write_lock = threading.Lock()
         self._banner_after: ProgramLine | None = None
+        self._next_status = 0.0
         self.reader = LineReader(port)
 
     # ------------------------------------------------------------------ reader thread
@@ -385,6 +386,14 @@ class Streamer:
         with self._write_lock:
             self.port.write(data)
 
+    def _maybe_poll(self, now: float) -> None:
+        """Send ``?`` unless one went out less than a polling interval ago (<= 5 Hz overall)."""
+        if now >= self._next_status:
+            self._send_rt(RT_STATUS)
+            self._next_status = now + self.status_interval
+            if self._result is not None:
+                self._result.status_polls += 1
+
     # ------------------------------------------------------------------ main loop
     def stream(self, program: Sequence[ProgramLine]) -> StreamResult:
         """Send every line and wait for every answer.
@@ -456,7 +465,6 @@ class Streamer:
     def _loop(self, program: Sequence[ProgramLine], res: StreamResult) -> None:
         n = len(program)
         i = 0
-        next_status = time.monotonic()
         next_progress = 0.0
         one_at_a_time = self.protocol is Protocol.SEND_RESPONSE
         while True:
@@ -478,7 +486,7 @@ class Streamer:
                         if self._inflight_bytes > res.max_in_flight_bytes:
                             res.max_in_flight_bytes = self._inflight_bytes
                         i += 1
-                        if i < n and now < next_status:
+                        if i < n and now < self._next_status:
                             continue
                 elif not self._inflight:
                     break
@@ -488,14 +496,11 @@ class Streamer:
                     if quiet > self.timeout:
                         raise ResponseTimeout(f"no answer for {self.timeout:g} s (line "
                                               f"{self._inflight[0].pline.line_no} outstanding)", path=self.url)
-                wait = min(max(next_status - now, 0.0), 0.05)
+                wait = min(max(self._next_status - now, 0.0), 0.05)
                 if i >= n or not fits:
                     self._cond.wait(wait if wait > 0 else 0.001)
             now = time.monotonic()
-            if now >= next_status:
-                self._send_rt(RT_STATUS)
-                res.status_polls += 1
-                next_status = now + self.status_interval
+            self._maybe_poll(now)
             if self.progress is not None and now >= next_progress:
                 next_progress = now + 0.1
                 self.progress(len(self._acked), n, self._status)
@@ -519,7 +524,6 @@ class Streamer:
         """Poll status until ``pred(status)``; liveness: time out only when the controller is silent."""
         start = time.monotonic()
         seq0 = self._status_seq
-        next_status = 0.0
         while True:
             now = time.monotonic()
             with self._cond:
@@ -531,9 +535,7 @@ class Streamer:
                 if now - ref > timeout:
                     raise ResponseTimeout(f"controller silent for {timeout:g} s while waiting for the "
                                           "end of the job", path=self.url)
-            if now >= next_status:
-                self._send_rt(RT_STATUS)
-                next_status = now + self.status_interval
+            self._maybe_poll(now)
             with self._cond:
                 self._cond.wait(0.02)
 

@@ -126,7 +126,8 @@ def test_fault_matrix_disconnect_at_20_random_lines_and_resume(reference):
         plan = resume_plan(MODAL, err.resume_line)
         # a fresh simulator has no EEPROM: give it the G55 offset the real machine keeps
         eeprom = [ProgramLine(0, "G10L2P2X10Y5")]
-        res2, err2, log2, sim2, _ = run("grblsim://?strict=1", eeprom + plan.program())
+        # instant timing: every acknowledged move has run, no need to wait for Idle
+        res2, err2, log2, sim2, _ = run("grblsim://?strict=1", eeprom + plan.program(), wait_idle=False)
         assert err2 is None, (k, err2)
         sent2 = [n for n in log2.sent_lines() if n]
         assert sent2 == [p.line_no for p in prog[k:]], k
@@ -233,3 +234,22 @@ def test_real_timing_with_baud_completes_and_waits_for_idle():
     res, err, log, sim, _ = run("grblsim://?timing=real&baud=115200", lines)
     assert err is None
     assert res.last_status.state == "Idle" and res.last_status.mpos[0] == pytest.approx(1.8)
+
+
+def test_grblhal_buffer_read_from_controller():
+    port = open_port("grblsim://?profile=grblhal")
+    info = connect(port, url="sim", profile="grbl")        # $I's [OPT:V,35,1024] wins over the file
+    assert info.profile.rx_bytes == 1024 and info.profile.planner_blocks == 35
+    assert info.profile.max_rate_mm_min["x"] == 5000.0         # from $$
+    port.close()
+    res, err, log, sim, _ = run("grblsim://?profile=grblhal&strict=1", short_moves(400))
+    assert err is None and 127 < res.max_in_flight_bytes <= 1023 and sim.stats.overflows == 0
+
+
+def test_status_polls_capped_at_5_hz():
+    lines = ["G21 G90", "G1 F500"] + [f"G1 X{i * 0.3:.1f}" for i in range(8)]
+    res, err, log, sim, spy = run("grblsim://?timing=real", lines, status_hz=50)
+    assert err is None
+    polls = [e["t"] for e in log.events if e.get("kind") == "realtime" and e["text"] == "0x3f"]
+    gaps = [b - a for a, b in zip(polls, polls[1:])]
+    assert len(polls) >= 3 and min(gaps) >= 0.19
