@@ -69,15 +69,40 @@ def profile_loops(contour: Contour, cutter: Cutter, *, side="outside", direction
 
 
 def _tab_spans(w: Walker, tabs: Tabs | None, cutter: Cutter):
+    """Raised stretches ``(s0, s1)`` of the CL loop: the cutter stays ``r`` clear of each tab.
+
+    A tab is ``width`` of the kerf's centre line; the raised stretch ends where the cutter
+    centre is one radius (straight-line distance) from the tab's edge, which is
+    ``width/2 + r`` on straight walls and a little more around corners.
+    """
     if tabs is None or tabs.count == 0:
         return []
-    span = tabs.width + cutter.diameter
-    if span * tabs.count >= w.length:
+    r = cutter.radius
+    if (tabs.width + cutter.diameter) * tabs.count >= w.length:
         raise InvalidInput(f"{tabs.count} tabs of {tabs.width:g} mm do not fit a loop of "
                            f"{w.length:.1f} mm with a {cutter.diameter:g} mm cutter")
     pitch = w.length / tabs.count
-    # centred between loop starts so the ramp at s = 0 stays clear of them
-    return [((k + 0.5) * pitch - span / 2, (k + 0.5) * pitch + span / 2) for k in range(tabs.count)]
+
+    def reach(edge, sign):
+        pe = w.point(edge)
+        # the chord to the edge grows with arc length near the edge: bisection on [r, 2r + ...]
+        lo, hi = 0.0, r
+        while np.hypot(*(w.point(edge + sign * hi) - pe)) < r and hi < 0.5 * w.length:
+            hi *= 1.5
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if np.hypot(*(w.point(edge + sign * mid) - pe)) < r:
+                lo = mid
+            else:
+                hi = mid
+        return hi
+
+    spans = []
+    for k in range(tabs.count):
+        c = (k + 0.5) * pitch  # centred between loop starts: the ramp at s = 0 stays clear
+        a, e = c - tabs.width / 2, c + tabs.width / 2
+        spans.append((a - reach(a, -1.0), e + reach(e, 1.0)))
+    return spans
 
 
 def _lap(b, w: Walker, s0: float, length: float, z0: float, z1: float, feed: float, plunge: float,
@@ -98,7 +123,9 @@ def _lap(b, w: Walker, s0: float, length: float, z0: float, z1: float, feed: flo
     ramp = z1 != z0
 
     def z_at(s):
-        return z0 + (z1 - z0) * (s - s0) / length
+        if s >= s0 + length - 1e-12:
+            return z1
+        return min(max(z0 + (z1 - z0) * (s - s0) / length, min(z0, z1)), max(z0, z1))
 
     def in_tab(s):
         if tab_z is None:
