@@ -113,7 +113,8 @@ def drill(holes, cutter: Cutter, *, peck: float | None = None, retract: float = 
         return b.build()
     order = order_points([(h.x, h.y) for h in holes], b.position[:2])
     clear = max(feeds.safe_z, max(h.top for h in holes) + retract)
-    b.rapid_to((*b.position[:2], clear))
+    if b.position[2] != clear:
+        b.rapid_to((*b.position[:2], clear))
     for i in order:
         h = holes[i]
         bottom = h.bottom - (break_through if h.through else 0.0)
