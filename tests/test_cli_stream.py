@@ -120,3 +120,30 @@ def test_usage_errors_exit_2(nc):
     assert main(["stream", str(nc)]) == 2                               # --port missing
     assert main(["stream", str(nc), "--port", "grblsim://", "--protocol", "xmodem"]) == 2
     assert main(["stream", str(nc), "--port", "grblsim://", "--safe-z", "5"]) == 2
+
+
+def test_check_then_run_logs_both_phases_once_each(nc, tmp_path, capsys):
+    log = tmp_path / "log.json"
+    assert main(["stream", str(nc), "--port", "grblsim://?strict=1", "--check", "--json-log", str(log)]) == 0
+    data = json.loads(log.read_text())
+    want = list(range(2, len(PROGRAM) + 1))
+    for phase in ("check", "run"):
+        sent = [e["line"] for e in data["events"] if e.get("kind") == "line" and e.get("phase", "run") == phase
+                and e["line"] > 0]
+        assert sent == want, phase
+    assert last_simulator().stats.resets == 1 and last_simulator().machine_pos != (0.0, 0.0, 0.0)
+
+
+def test_progress_line_format(capsys):
+    from cli.stream import _Progress
+    from machines.grbl.protocol import parse_line
+
+    bar = _Progress(200, True)
+    bar(50, 200, parse_line("<Run|MPos:0,0,0|FS:1200,9000>"))
+    bar(200, 200, None)
+    bar.close()
+    err = capsys.readouterr().err
+    assert "line 50/200  25.0% F1200 Run ETA" in err and "line 200/200 100.0% F- ? ETA 00:00" in err
+    quiet = _Progress(10, False)
+    quiet(1, 10, None)
+    assert capsys.readouterr().err == ""

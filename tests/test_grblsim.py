@@ -277,3 +277,28 @@ def test_baud_pacing_limits_throughput():
     assert sim.read_output(0.03) == b""
     sim.step(0.2)
     assert sim.read_output(0.2) == b"ok\r\n"
+
+
+def test_latency_delays_responses_not_status():
+    sim = fresh("latency_ms=30")
+    sim.receive(b"?G0 X1\n", 0.0)
+    sim.step(0.0)
+    assert sim.read_output(0.0).startswith(b"<Idle")      # real-time answers are immediate
+    sim.step(0.02)
+    assert sim.read_output(0.02) == b""
+    sim.step(0.031)
+    assert sim.read_output(0.031) == b"ok\r\n"
+
+
+def test_dollar_commands_need_idle_and_report():
+    sim = fresh("timing=real")
+    talk(sim, b"G1 X20 F500\n")
+    assert talk(sim, b"$$\n", 0.1) == ["error:8"]           # not while moving
+    assert talk(sim, b"$C\n", 0.2) == ["error:8"]
+    gc = talk(sim, b"$G\n", 10.0)
+    assert gc[0] == "[GC:G1 G54 G17 G21 G90 G94 M5 M9 T0 F500 S0]" and gc[1] == "ok"
+    out = talk(sim, b"G10 L20 P1 X5\n$#\n", 10.0)
+    assert "[G54:15.000,0.000,0.000]" in out                # X now reads 5 at machine X20
+    assert talk(sim, b"$N0=G20\n$N\n", 10.0)[:2] == ["ok", "$N0=G20"]
+    assert talk(sim, b"$SLP\n", 10.0) == ["[MSG:Sleeping]", "ok"]
+    assert talk(sim, b"G0 X1\n", 10.0) == []                 # asleep until reset

@@ -253,3 +253,19 @@ def test_status_polls_capped_at_5_hz():
     polls = [e["t"] for e in log.events if e.get("kind") == "realtime" and e["text"] == "0x3f"]
     gaps = [b - a for a, b in zip(polls, polls[1:])]
     assert len(polls) >= 3 and min(gaps) >= 0.19
+
+
+def test_kernel_grbl_post_output_passes_check_and_streams():
+    """The 2.5D engineer's GRBL post, fed to the simulated GRBL: every line accepted."""
+    from cam.contour import circle, rectangle
+    from cam.cutters import parse_cutter
+    from cam.gcode.post import emit
+    from cam.ops.pocket import pocket
+
+    tp = pocket([rectangle(0, 0, 40, 30), circle((20, 15), 5)], parse_cutter("flat:6"), top_z=0, final_z=-4,
+                stepover=2.5, stepdown=2)
+    lines = list(emit(tp, post="grbl"))
+    res, err, log, sim, _ = run("grblsim://?strict=1", lines, check=True)
+    assert err is None, err
+    assert res.errors == [] and sim.stats.overflows == 0
+    assert res.lines_acked == len(prepare_program(lines))

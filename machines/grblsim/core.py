@@ -615,6 +615,10 @@ class GrblSim:
             log.debug("grblsim: bytes arrived during an EEPROM write")
 
     def _system(self, text: str, now: float) -> int | None:
+        if self.state in ("Idle", "Run"):
+            self.state = "Run" if not self.planner.empty else "Idle"
+        if self.state == "Jog" and self.planner.empty:
+            self.state = "Idle"
         st = self.state
         idle_like = st in ("Idle", "Alarm", "Check")
         if text == "$":
