@@ -25,7 +25,9 @@ def _run(url, program, *, log=None, check=False, on_error="stop"):
     log = log or StreamLog()
     try:
         info = connect(port, url=url)
-        st = Streamer(port, rx_bytes=info.profile.rx_bytes, log=log, url=url, on_error=on_error, timeout=10.0)
+        # a tool change (M0) in the program: the simulated operator presses cycle start at once
+        st = Streamer(port, rx_bytes=info.profile.rx_bytes, log=log, url=url, on_error=on_error, timeout=10.0,
+                      on_pause=lambda line, status: True)
         if check:
             st.check(program)
         return st.stream(program), sim, log

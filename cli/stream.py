@@ -87,11 +87,14 @@ class _Progress:
                    "the soft reset sent when none came.")
 @click.option("--allow-alarm", is_flag=True,
               help="Start even when the controller is in Alarm (the file must home with $H or unlock with $X).")
+@click.option("--auto-resume", is_flag=True,
+              help="When the program pauses itself (M0, e.g. at a tool change) send cycle start at once. "
+                   "Without it you are asked on a terminal; otherwise the job waits for the machine's button.")
 @click.option("--no-wait", is_flag=True, help="Return after the last ok instead of waiting for the job to finish.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object on stdout.")
 @click.pass_context
 def command(ctx, file, url, baud, protocol, on_error, timeout, check, from_line, safe_z, json_log, machine,
-            connect_timeout, allow_alarm, no_wait, as_json):
+            connect_timeout, allow_alarm, auto_resume, no_wait, as_json):
     """Stream a G-code FILE to a GRBL 1.1 (or grblHAL) controller without losing a line.
 
     Lines are cleaned (comments, spaces) and checked against the controller's 80-character
@@ -145,8 +148,22 @@ def command(ctx, file, url, baud, protocol, on_error, timeout, check, from_line,
                               "state": info.state}
         if info.profile.line_chars < profile.line_chars:
             prepare_program([p.text for p in program], line_chars=info.profile.line_chars, path=file)
+        def on_pause(line, status) -> bool:
+            bar.close()
+            where = f"at line {line}" if line else ""
+            if auto_resume:
+                click.echo(f"program paused {where} (M0): resuming (--auto-resume)", err=True)
+                return True
+            if sys.stdin.isatty():
+                click.pause(f"program paused {where} (M0, e.g. a tool change): press a key to resume, "
+                            "Ctrl-C to stop", err=True)
+                return True
+            click.echo(f"program paused {where} (M0): waiting for the machine's cycle-start button", err=True)
+            return False
+
         st = Streamer(port, rx_bytes=info.profile.rx_bytes, protocol=protocol, on_error=on_error,
-                      timeout=timeout, progress=bar, log=log, wait_idle=not no_wait, url=url)
+                      timeout=timeout, progress=bar, log=log, wait_idle=not no_wait, url=url,
+                      on_pause=on_pause)
         if check:
             st.check(program)
             bar.close()

@@ -35,6 +35,8 @@ log = logging.getLogger(__name__)
 RT_STATUS = P.realtime("status")
 RT_HOLD = P.realtime("feed_hold")
 RT_RESET = P.realtime("soft_reset")
+RT_RESUME = P.realtime("cycle_start")
+_PAUSE_RE = re.compile(r"M0*0(?![\d.])")
 
 #: commands that write EEPROM: a real AVR stops receiving while it writes, so nothing may follow
 _EEPROM_RE = re.compile(r"^(\$\d+=|\$N\d*=|\$RST=|\$I=)|G10(?=[^G]*L20?(?![\d.]))|G28\.1(?!\d)|G30\.1(?!\d)")
@@ -241,6 +243,10 @@ class Streamer:
         After the last ``ok``, wait until the controller reports Idle (the job has run).
     hold_timeout : float
         Seconds to wait for ``Hold:0`` after a feed hold, before the soft reset.
+    on_pause : callable, optional
+        ``on_pause(line_no, status) -> bool`` when the program pauses itself (``M0``, e.g. at a
+        tool change): return True to send cycle start (``~``). Without it the streamer waits,
+        as the controller does, for the machine's cycle-start button.
     url : str
         Port name for messages.
     """
@@ -248,7 +254,7 @@ class Streamer:
     def __init__(self, port, *, rx_bytes: int = 128, protocol: Protocol | str = Protocol.CHAR_COUNT,
                  on_error: OnError | str = OnError.STOP, timeout: float = 30.0, status_hz: float = 5.0,
                  progress: Callable | None = None, log: StreamLog | None = None, wait_idle: bool = True,
-                 hold_timeout: float = 10.0, url: str = ""):
+                 hold_timeout: float = 10.0, on_pause: Callable | None = None, url: str = ""):
         self.port = port
         self.limit = rx_bytes - 1
         self.protocol = Protocol.parse(protocol)
@@ -262,6 +268,9 @@ class Streamer:
         self.wait_idle = wait_idle
         self.hold_timeout = hold_timeout
         self.url = url
+        self.on_pause = on_pause
+        self._holding = False           # we sent the feed hold ourselves
+        self._pause_handled = False
         self._cond = threading.Condition()
         self._inflight: deque[_InFlight] = deque()
         self._inflight_bytes = 0
@@ -332,6 +341,7 @@ class Streamer:
             if res is not None:
                 res.errors.append((pl.line_no, msg.code, msg.text))
             if self.on_error is OnError.STOP and self._fault is None:
+                self._holding = True
                 self._send_rt(RT_HOLD)
                 self._fault = ControllerError(
                     f"line {pl.line_no}: error:{msg.code} {msg.text} (sent: {pl.text})",
@@ -386,6 +396,20 @@ class Streamer:
         with self._write_lock:
             self.port.write(data)
 
+    def _check_pause(self) -> None:
+        """Call ``on_pause`` once per program pause (Hold:0 that we did not cause)."""
+        st = self._status
+        if st is None or st.state != "Hold":
+            self._pause_handled = False
+            return
+        if st.substate != 0 or self._holding or self._pause_handled or self.on_pause is None:
+            return
+        self._pause_handled = True
+        line = next((p.line_no for p in reversed(self._acked) if _PAUSE_RE.search(p.text)), None)
+        self.log.add("info", f"program paused (line {line})", line=line, kind="pause")
+        if self.on_pause(line, st):
+            self._send_rt(RT_RESUME)
+
     def _maybe_poll(self, now: float) -> None:
         """Send ``?`` unless one went out less than a polling interval ago (<= 5 Hz overall)."""
         if now >= self._next_status:
@@ -419,12 +443,14 @@ class Streamer:
         """
         res = StreamResult(lines_total=len(program))
         self._result = res
+        self._holding = False
         self._acked = []
         t0 = time.monotonic()
         self._start_reader()
         try:
             self._loop(program, res)
         except KeyboardInterrupt:
+            self._holding = True
             self._halt(reason="interrupted")
             raise self._decorate(Interrupted("interrupted (Ctrl-C): feed hold, then soft reset; "
                                              "machine position kept", path=self.url), program) from None
@@ -501,6 +527,7 @@ class Streamer:
                     self._cond.wait(wait if wait > 0 else 0.001)
             now = time.monotonic()
             self._maybe_poll(now)
+            self._check_pause()
             if self.progress is not None and now >= next_progress:
                 next_progress = now + 0.1
                 self.progress(len(self._acked), n, self._status)
@@ -536,6 +563,8 @@ class Streamer:
                     raise ResponseTimeout(f"controller silent for {timeout:g} s while waiting for the "
                                           "end of the job", path=self.url)
             self._maybe_poll(now)
+            if not self._holding:
+                self._check_pause()
             with self._cond:
                 self._cond.wait(0.02)
 
@@ -543,6 +572,7 @@ class Streamer:
         """Feed hold, wait for ``Hold:0`` (or Idle), soft reset, wait for the banner."""
         saved_fault = self._fault
         self._fault = None
+        self._holding = True
         try:
             self._send_rt(RT_HOLD)
             try:

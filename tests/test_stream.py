@@ -269,3 +269,17 @@ def test_kernel_grbl_post_output_passes_check_and_streams():
     assert err is None, err
     assert res.errors == [] and sim.stats.overflows == 0
     assert res.lines_acked == len(prepare_program(lines))
+
+
+def test_program_pause_m0_calls_on_pause_and_resumes():
+    seen = []
+
+    def on_pause(line, status):
+        seen.append((line, status.full_state))
+        return True
+
+    lines = ["G21 G90", "G1 F800", "G1 X1", "M5", "M0", "M1", "M3 S1000", "G1 X2", "G1 X3", "M30"]
+    res, err, log, sim, spy = run("grblsim://", lines, on_pause=on_pause)
+    assert err is None and res.lines_acked == len(lines)
+    assert seen == [(5, "Hold:0")]                     # M1 is ignored by GRBL 1.1, M0 pauses once
+    assert b"~" in spy.writes and sim.machine_pos == (3.0, 0.0, 0.0)

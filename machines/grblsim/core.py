@@ -917,8 +917,11 @@ class GrblSim:
             if stop in (2, 30):
                 def end(_now, self=self):
                     self._reset_modal()
+                    self.motion = 10       # GRBL leaves G1 active after a program end
                     return 0
                 sync_action = end
+            elif stop == 1:
+                sync_action = None         # GRBL 1.1 ignores the optional stop
             else:
                 def pause(_now, self=self):
                     self.state = "Hold"
