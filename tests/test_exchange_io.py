@@ -1,0 +1,273 @@
+"""Reading, measuring, tessellating and writing against analytic answers and real OCP."""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import CORPUS, EXAMPLES, ROOT
+
+# --- the sample parts: figures derived from their dimensions (examples/README.md) --------------
+PRISMATIC_VOLUME = ((80 * 60 - (4 - math.pi) * 36) * 25 - ((40 * 25 - (4 - math.pi) * 16) - math.pi * 25) * 8
+                    - 4 * math.pi * 9 * 25 - math.pi * 25 * 10)
+BRACKET_VOLUME = ((26 + 32 + 26) * 2 + 2 * math.pi / 4 * (4 ** 2 - 2 ** 2)) * 40 - 4 * math.pi * 9 * 2
+
+SAMPLES = [
+    # name, volume, box, faces, surface types
+    ("prismatic", PRISMATIC_VOLUME, [0, 0, 0, 80, 60, 25], 27, {"CYLINDER": 14, "PLANE": 13}),
+    ("freeform", 60 * 60 * 20.0, None, 6, {"PLANE": 5, "BSPLINE_SURFACE": 1}),
+    ("bracket", BRACKET_VOLUME, [0, 0, 0, 58, 40, 40], 18, {"PLANE": 10, "CYLINDER": 8}),
+]
+
+
+@pytest.mark.parametrize("name,vol,box,faces,types", SAMPLES)
+def test_sample_parts_match_their_dimensions(name, vol, box, faces, types):
+    from exchange.measure import measure
+    from exchange.read import read_shape
+
+    part = read_shape(EXAMPLES / f"{name}.step")
+    m = measure(part.shape)
+    assert part.units_in_file == "MM"
+    assert m.solids == 1 and m.valid and m.faces == faces and m.surface_types == types
+    # freeform: the B-spline fits z = 20 + waves whose mean over the square is 0 (fit tol 1e-4)
+    assert math.isclose(m.volume_mm3, vol, rel_tol=1e-6 if name != "freeform" else 1e-5)
+    if box is not None:
+        assert np.allclose(m.bbox_mm, box, atol=1e-6)
+    else:
+        assert np.allclose(m.bbox_mm[:5], [0, 0, 0, 60, 60], atol=1e-6)
+        assert 23.9 < m.bbox_mm[5] < 24.1
+
+
+def test_freeform_top_follows_its_design_height():
+    """Points of the top face lie on z(x, y) of make_examples within the fit tolerance."""
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        import make_examples
+    finally:
+        sys.path.pop(0)
+    from exchange.mesh import tessellate
+    from exchange.read import read_shape
+
+    tris, face = tessellate(read_shape(EXAMPLES / "freeform.step").shape, linear=0.05)
+    pts = tris.reshape(-1, 3)
+    top = pts[pts[:, 2] > 1.0]
+    inner = top[(top[:, 0] > 0.1) & (top[:, 0] < 59.9) & (top[:, 1] > 0.1) & (top[:, 1] < 59.9)]
+    want = np.array([make_examples.freeform_height(x, y) for x, y, _ in inner])
+    assert len(inner) > 100
+    assert np.abs(inner[:, 2] - want).max() < 2e-3
+
+
+@pytest.mark.parametrize("size", [1e-3, 1.0, 1e4])
+def test_measure_box_analytic(size):
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+
+    from exchange.measure import measure
+
+    m = measure(BRepPrimAPI_MakeBox(size, 2 * size, 3 * size).Shape())
+    assert (m.solids, m.shells, m.faces, m.edges, m.vertices) == (1, 1, 6, 12, 8)
+    assert math.isclose(m.volume_mm3, 6 * size ** 3, rel_tol=1e-12)
+    assert math.isclose(m.area_mm2, 22 * size ** 2, rel_tol=1e-12)
+    assert np.allclose(m.bbox_mm, [0, 0, 0, size, 2 * size, 3 * size], rtol=0, atol=1e-9 * size)
+    assert m.surface_types == {"PLANE": 6} and m.valid
+
+
+def test_measure_counts_open_shells_with_zero_volume_and_instances_separately():
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder
+    from OCP.gp import gp_Ax1, gp_Dir, gp_Pnt, gp_Trsf, gp_Vec
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.TopoDS import TopoDS_Compound
+
+    from exchange.measure import measure
+
+    cyl = BRepPrimAPI_MakeCylinder(2.0, 5.0).Shape()
+    comp = TopoDS_Compound()
+    b = BRep_Builder()
+    b.MakeCompound(comp)
+    placements = []
+    for k, angle in enumerate([0.0, math.pi / 2, 0.3]):  # translation, 90 degrees, a general rotation
+        t = gp_Trsf()
+        t.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(1, 0, 0)), angle)
+        move = gp_Trsf()
+        move.SetTranslation(gp_Vec(10.0 * k, 0, 0))
+        placements.append(move.Multiplied(t))
+        b.Add(comp, cyl.Moved(TopLoc_Location(placements[-1])))
+    face = TopExp_Explorer(BRepPrimAPI_MakeBox(1, 1, 1).Shape(), TopAbs_FACE).Current()
+    b.Add(comp, face)
+    m = measure(comp)
+    assert m.solids == 3 and m.faces == 3 * 3 + 1
+    assert math.isclose(m.volume_mm3, 3 * math.pi * 4 * 5, rel_tol=1e-9)  # the loose face adds no volume
+    assert math.isclose(m.area_mm2, 3 * (2 * math.pi * 4 + 2 * math.pi * 2 * 5) + 1, rel_tol=1e-9)
+    # box: rotation about x by a maps (y, z) to (y cos a - z sin a, y sin a + z cos a); the
+    # 90 degree instance reaches y = -5, the 0.3 rad one z = 2 sin 0.3 + 5 cos 0.3
+    assert math.isclose(m.bbox_mm[1], -5.0, abs_tol=1e-6)
+    assert math.isclose(m.bbox_mm[5], 2 * math.sin(0.3) + 5 * math.cos(0.3), abs_tol=1e-6)
+    assert math.isclose(m.bbox_mm[4], 2.0, abs_tol=1e-6)
+    assert math.isclose(m.bbox_mm[3], 22.0, abs_tol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["prismatic", "bracket"])
+def test_tessellate_is_closed_outward_and_labelled(name):
+    from exchange.measure import measure
+    from exchange.mesh import tessellate
+    from exchange.read import read_shape
+    from exchange.roundtrip import mesh_figures
+
+    shape = read_shape(EXAMPLES / f"{name}.step").shape
+    m = measure(shape)
+    tris, face = tessellate(shape, linear=0.01)
+    assert tris.dtype == np.float64 and tris.flags.c_contiguous and tris.shape[1:] == (3, 3)
+    assert face.dtype == np.int32 and set(face) == set(range(m.faces))
+    figs = mesh_figures(tris)
+    assert figs.volume_mm3 > 0  # counter-clockwise seen from outside: positive enclosed volume
+    assert abs(figs.volume_mm3 - m.volume_mm3) <= m.area_mm2 * 0.01
+    assert np.allclose(figs.bbox_mm, m.bbox_mm, atol=0.011)
+
+
+def test_tessellate_matches_a_per_node_reference_on_an_assembly():
+    """Same triangles as reading Poly_Triangulation node by node (float32 rounding aside)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_REVERSED
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.TopoDS import TopoDS
+
+    from exchange.mesh import _face_map, tessellate
+    from exchange.read import read_shape
+
+    shape = read_shape(CORPUS / "pyocc__eight_cyl.stp").shape
+    tris, face = tessellate(shape, linear=0.5)
+    faces = _face_map(shape)
+    ref = []
+    for i in range(1, faces.Extent() + 1):
+        f = TopoDS.Face_s(faces.FindKey(i))
+        loc = TopLoc_Location()
+        tri = BRep_Tool.Triangulation_s(f, loc)
+        nodes = np.array([tri.Node(k).Transformed(loc.Transformation()).Coord() for k in range(1, tri.NbNodes() + 1)])
+        idx = np.array([tri.Triangle(k).Get() for k in range(1, tri.NbTriangles() + 1)]) - 1
+        if f.Orientation() == TopAbs_REVERSED:
+            idx = idx[:, ::-1]
+        ref.append(nodes[idx])
+    ref = np.concatenate(ref)
+    assert ref.shape == tris.shape
+    # compare per triangle up to a cyclic rotation of its vertices (orientation kept)
+    best = np.min([np.abs(np.roll(ref, s, axis=1) - tris).max(axis=(1, 2)) for s in range(3)], axis=0)
+    assert best.max() < 1e-4
+
+
+@pytest.mark.parametrize("unit", ["MM", "INCH"])
+@pytest.mark.parametrize("ext", [".step", ".iges"])
+def test_write_units_declared_and_geometry_kept(unit, ext, tmp_path):
+    from exchange.measure import measure
+    from exchange.read import read_shape
+    from exchange.write import write_shape
+
+    src = read_shape(EXAMPLES / "prismatic.step").shape
+    out = write_shape(src, tmp_path / f"p{ext}", unit=unit)
+    back = read_shape(out)
+    assert back.units_in_file == unit
+    a, b = measure(src), measure(back.shape)
+    assert math.isclose(a.volume_mm3, b.volume_mm3, rel_tol=1e-9)
+    assert np.allclose(a.bbox_mm, b.bbox_mm, atol=1e-6)
+    text = out.read_text(encoding="latin-1")
+    if ext == ".step" and unit == "INCH":
+        assert "CONVERSION_BASED_UNIT('INCH'" in text
+        # coordinates are written in inches: the far corner 80 mm is 3.1496... in
+        assert "3.1496062992" in text
+
+
+@pytest.mark.parametrize("ext", [".brep", ".stl", ".3mf"])
+def test_write_other_formats_round_trip(ext, tmp_path):
+    from exchange.read import read_shape
+    from exchange.roundtrip import verify
+    from exchange.write import write_shape
+
+    shape = read_shape(EXAMPLES / "bracket.step").shape
+    out = write_shape(shape, tmp_path / f"b{ext}", tolerance=0.05)
+    rows, _ = verify(shape, out, chord=0.05)
+    assert all(r["ok"] for r in rows), rows
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]
+
+
+def test_iges_reader_keeps_stdout_clean():
+    code = ("from exchange.read import read_shape\n"
+            f"read_shape({str(CORPUS / 'pyocc__sample.igs')!r})\n"
+            "from exchange.crosscheck import crosscheck\n"
+            f"crosscheck({str(CORPUS / 'pyocc__sample.igs')!r})\n"
+            "print('DONE')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == "DONE\n"
+
+
+def test_unit_and_trace_level_isolated_from_cadquery():
+    """After cadquery.importStep(unit="CM") and `import cadquery`, reads are still in mm."""
+    code = f"""
+import cadquery
+from OCP.Message import Message
+from OCP.Interface import Interface_Static
+from exchange._occt import trace_levels
+from exchange.measure import bbox
+from exchange.crosscheck import crosscheck
+from exchange.read import read_shape
+import build123d
+path = {str(CORPUS / 'occt__screw.step')!r}
+cadquery.importers.importStep(path, unit="CM")
+cadquery.importers.importStep(path, unit="CM")  # the second call takes effect (see corpus README)
+assert Interface_Static.CVal_s("xstep.cascade.unit") == "CM"
+b = bbox(read_shape(path).shape)
+cc = crosscheck(path)
+b3d = bbox(build123d.import_step(path).wrapped)
+print(round(b[0], 4), cc.agree, round(cc.reference.bbox_mm[0], 4), round(b3d[0], 4), Interface_Static.CVal_s("xstep.cascade.unit"))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["-27.8197", "True", "-27.8197", "-27.8197", "MM"]
+
+
+def test_build123d_and_cadquery_both_round_trip_a_step_file(tmp_path):
+    """Both libraries imported in one process; each writes and re-reads the same part."""
+    import build123d
+    import cadquery
+
+    from exchange.crosscheck import crosscheck
+    from exchange.measure import measure
+
+    src = EXAMPLES / "prismatic.step"
+    b3d_out, cq_out = tmp_path / "b3d.step", tmp_path / "cq.step"
+    build123d.export_step(build123d.import_step(str(src)), str(b3d_out))
+    cadquery.exporters.export(cadquery.importers.importStep(str(src)), str(cq_out))
+    for out in (b3d_out, cq_out):
+        cc = crosscheck(out)
+        assert cc.agree and cc.valid, cc.disagreements
+        assert math.isclose(cc.reference.volume_mm3, PRISMATIC_VOLUME, rel_tol=1e-6)
+    a = measure(build123d.import_step(str(cq_out)).wrapped)
+    b = measure(cadquery.importers.importStep(str(b3d_out)).val().wrapped)
+    assert math.isclose(a.area_mm2, b.area_mm2, rel_tol=1e-9) and a.faces == b.faces == 27
+
+
+def test_crosscheck_catches_a_duplicated_solid():
+    """compare() reports every differing field: a solid brought in twice doubles volume and counts."""
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+    from OCP.gp import gp_Trsf, gp_Vec
+    from OCP.TopLoc import TopLoc_Location
+
+    from exchange.crosscheck import compare
+    from exchange.measure import measure
+    from exchange.read import _compound
+
+    box = BRepPrimAPI_MakeBox(1, 2, 3).Shape()
+    t = gp_Trsf()
+    t.SetTranslation(gp_Vec(5, 0, 0))
+    twice = _compound([box, box.Moved(TopLoc_Location(t))])
+    diffs = compare(measure(box), measure(twice))
+    fields = [d["field"] for d in diffs]
+    assert fields == ["solids", "shells", "faces", "edges", "vertices", "volume_mm3", "area_mm2", "bbox_mm",
+                      "surface_types"]
+    assert diffs[5] == {"field": "volume_mm3", "build123d": 6.0, "cadquery": 12.0} or \
+        math.isclose(diffs[5]["cadquery"], 12.0)
+    assert compare(measure(box), measure(box)) == []
