@@ -62,26 +62,27 @@ def arap(vertices, faces, *, iterations: int = 30, init=None, tol: float = 1e-10
                        (np.concatenate([hi, hj, hi, hj]), np.concatenate([hi, hj, hj, hi]))),
                       shape=(nv, nv)).tocsc()
     free = np.arange(1, nv)
+    # the right-hand side gathers +w R d at i and -w R d at j: one sparse product per round
+    nh = len(hw)
+    gather = sp.csr_matrix((np.concatenate([hw, -hw]), (np.concatenate([hi, hj]), np.tile(np.arange(nh), 2))),
+                           shape=(nv, nh))
+    Lf = L[free]
+    pin_col = Lf[:, [0]].toarray()
     try:
-        solve = spla.factorized(L[free][:, free].tocsc())
+        solve = spla.factorized(Lf[:, free].tocsc())
     except RuntimeError as e:  # pragma: no cover
         raise FlattenError(f"ARAP system is singular ({e}); is the mesh connected?") from e
     Pinv = np.linalg.inv(np.stack([loc[:, 1] - loc[:, 0], loc[:, 2] - loc[:, 0]], axis=2))
     for _ in range(max(0, int(iterations))):
         p = uv[f]
         J = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2) @ Pinv
-        U, _, Vt = np.linalg.svd(J)
-        R = U @ Vt
-        bad = np.linalg.det(R) < 0
-        if bad.any():
-            U[bad, :, 1] *= -1
-            R[bad] = U[bad] @ Vt[bad]
-        rd = np.einsum("tab,tb->ta", R[tri_of], hd) * hw[:, None]
-        b = np.zeros((nv, 2))
-        np.add.at(b, hi, rd)
-        np.add.at(b, hj, -rd)
+        # closest rotation to a 2 x 2 matrix in closed form (the polar factor's angle)
+        th = np.arctan2(J[:, 1, 0] - J[:, 0, 1], J[:, 0, 0] + J[:, 1, 1])
+        c, s_ = np.cos(th)[tri_of], np.sin(th)[tri_of]
+        rd = np.stack([c * hd[:, 0] - s_ * hd[:, 1], s_ * hd[:, 0] + c * hd[:, 1]], axis=1)
+        b = gather @ rd
         new = uv.copy()
-        rhs = b[free] - L[free][:, [0]].toarray() * uv[0]
+        rhs = b[free] - pin_col * uv[0]
         new[free, 0] = solve(rhs[:, 0])
         new[free, 1] = solve(rhs[:, 1])
         if not np.all(np.isfinite(new)):
