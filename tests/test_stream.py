@@ -106,15 +106,23 @@ def final_state(sim):
 
 @pytest.fixture(scope="module")
 def reference():
-    res, err, log, sim, _ = run("grblsim://", MODAL)
+    res, err, log, sim, _ = run("grblsim://?strict=1", MODAL)
     assert err is None
-    return final_state(sim)
+    return final_state(sim), sim.trace
+
+
+def moves_after(trace, first_id):
+    return [t for i, t in trace if i >= first_id]
 
 
 def test_fault_matrix_disconnect_at_20_random_lines_and_resume(reference):
+    reference, ref_trace = reference
     prog = prepare_program(MODAL)
     rng = random.Random(7)
     points = sorted(rng.sample(range(1, len(prog)), 20))
+    # and the awkward places: inside incremental (G91) and inch (G20) stretches, after an arc
+    texts = [p.text for p in prog]
+    points += [texts.index("G1X-1"), texts.index("Y0.5"), texts.index("X0.05Y0.10"), texts.index("G1Y3")]
     for k in points:
         res, err, log, sim, _ = run(f"grblsim://?drop_after={k}", prog)
         assert isinstance(err, E.PortLost) and err.exit_code == 6, (k, err)
@@ -133,6 +141,12 @@ def test_fault_matrix_disconnect_at_20_random_lines_and_resume(reference):
         assert sent2 == [p.line_no for p in prog[k:]], k
         assert final_state(sim2)[1:] == reference[1:], k
         assert sim2.machine_pos == pytest.approx(reference[0], abs=1e-3), k
+        # the machine makes exactly the moves of the uninterrupted run from the resume line on
+        # (G-code line counters: k+1 in the full run; after EEPROM + preamble lines in the resume)
+        want = moves_after(ref_trace, k + 1)
+        got = moves_after(sim2.trace, len(eeprom) + len(plan.preamble) + 1)
+        assert len(got) == len(want), k
+        assert all(g == pytest.approx(w, abs=1e-3) for g, w in zip(got, want)), k
 
 
 @pytest.mark.parametrize("url, exc, code", [

@@ -96,6 +96,8 @@ class GrblSim:
         self.rng = random.Random(self.opt.seed)
         self.stats = SimStats()
         self.received: list[str] = []
+        #: strict mode: (G-code line counter, machine target) of every block executed
+        self.trace: list[tuple[int, tuple]] = []
         self.dead = False
         self.hung = False
         self._fired: set[str] = set()
@@ -508,6 +510,8 @@ class GrblSim:
             done = self.planner.run_until(now)
         if done:
             self.machine_pos = done[-1].target
+            if self.opt.strict:
+                self.trace.extend((b.line_id, b.target) for b in done)
 
     def _continue_pending(self, now: float) -> bool:
         """Push a waiting line on; True when it finished (the parser may go on)."""
