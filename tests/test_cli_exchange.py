@@ -1,0 +1,134 @@
+"""CLI: info, check, convert and the exchange demo step (exit codes, --json keys, outputs)."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from click.testing import CliRunner
+
+from conftest import CORPUS, EXAMPLES
+
+from cli.main import cli, main
+
+KEYS = {"file", "format", "units_in_file", "solids", "shells", "faces", "edges", "vertices", "volume_mm3",
+        "area_mm2", "bbox_mm", "valid", "surface_types", "agree", "disagreements", "libraries"}
+FIGURES = {"solids", "shells", "faces", "edges", "vertices", "volume_mm3", "area_mm2", "bbox_mm", "valid",
+           "surface_types"}
+
+
+def _json(capfd, argv):
+    code = main(argv)
+    cap = capfd.readouterr()
+    return code, json.loads(cap.out), cap
+
+
+@pytest.mark.parametrize("cmd", ["info", "check"])
+def test_json_is_one_object_with_the_issue_keys(cmd, capfd):
+    code, rep, cap = _json(capfd, [cmd, str(EXAMPLES / "prismatic.step"), "--json"])
+    assert code == 0, cap.err
+    assert set(rep) == KEYS
+    assert rep["format"] == "STEP" and rep["units_in_file"] == "MM"
+    assert rep["faces"] == 27 and rep["surface_types"] == {"CYLINDER": 14, "PLANE": 13}
+    assert len(rep["bbox_mm"]) == 6 and rep["valid"] is True
+    if cmd == "check":
+        assert rep["agree"] is True and rep["disagreements"] == []
+        assert set(rep["libraries"]) == {"build123d", "cadquery"}
+        for lib in rep["libraries"].values():
+            assert set(lib) == FIGURES
+            assert math.isclose(lib["volume_mm3"], rep["volume_mm3"], rel_tol=1e-9)
+    else:
+        assert rep["agree"] is None and rep["libraries"] == {}
+
+
+def test_check_json_on_iges_keeps_stdout_pure(capfd):
+    """The IGES reader prints coloured progress to fd 1; --json must still parse."""
+    code, rep, cap = _json(capfd, ["check", str(CORPUS / "pyocc__example_45_faces.iges"), "--json"])
+    assert code == 0
+    assert rep["format"] == "IGES" and rep["faces"] == 45 and rep["solids"] == 0
+    assert rep["volume_mm3"] == 0.0 and rep["surface_types"] == {"BSPLINE_SURFACE": 45}
+
+
+def test_check_exit_1_when_libraries_disagree(capfd, monkeypatch):
+    """A disagreement (simulated: cadquery's import returns one box) gives exit 1 naming the fields."""
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+
+    import exchange.crosscheck as X
+
+    monkeypatch.setattr(X, "import_cadquery", lambda path, fmt: BRepPrimAPI_MakeBox(80, 60, 25).Shape())
+    code = main(["check", str(EXAMPLES / "prismatic.step")])
+    cap = capfd.readouterr()
+    assert code == 1
+    assert "DISAGREE on faces, edges, vertices, volume_mm3, area_mm2" in cap.out
+    code, rep, _ = _json(capfd, ["check", str(EXAMPLES / "prismatic.step"), "--json"])
+    assert code == 1 and rep["agree"] is False
+    assert {d["field"] for d in rep["disagreements"]} >= {"faces", "volume_mm3", "area_mm2", "surface_types"}
+
+
+def test_check_exit_1_when_shape_invalid(capfd, monkeypatch):
+    import exchange.crosscheck as X
+    import exchange.measure as M
+
+    monkeypatch.setattr(M, "is_valid", lambda shape: False)
+    code, rep, _ = _json(capfd, ["check", str(EXAMPLES / "bracket.step"), "--json"])
+    assert code == 1 and rep["valid"] is False and rep["agree"] is True
+    assert X is not None
+
+
+def test_info_table_lists_named_solids(capfd):
+    assert main(["info", str(CORPUS / "cq__red_cube_blue_cylinder.step")]) == 0
+    out = capfd.readouterr().out
+    assert "units in file  M" in out and "named solids (2):" in out
+    assert "blue_cylinder" in out and "red_cube" in out
+
+
+@pytest.mark.parametrize("ext,unit", [(".step", "inch"), (".iges", "mm"), (".brep", "mm"), (".stl", "mm"),
+                                      (".3mf", "mm")])
+def test_convert_writes_and_verifies(ext, unit, tmp_path, capfd):
+    out = tmp_path / f"prismatic{ext}"
+    code = main(["convert", str(EXAMPLES / "prismatic.step"), str(out), "--unit", unit, "--tolerance", "0.05"])
+    cap = capfd.readouterr()
+    assert code == 0, cap.out + cap.err
+    assert out.exists() and "round trip: ok" in cap.out
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]
+
+
+def test_convert_json_and_lossy_round_trip_exit_1(tmp_path, capfd, monkeypatch):
+    out = tmp_path / "p.stl"
+    code, rep, _ = _json(capfd, ["convert", str(EXAMPLES / "bracket.step"), str(out), "--json"])
+    assert code == 0 and rep["ok"] is True and {r["quantity"] for r in rep["comparison"]} == \
+        {"area_mm2", "volume_mm3", "bbox_mm"}
+    # a writer that silently drops geometry must be caught by the re-read
+    import exchange.write as W
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+
+    real = W._write_step
+    monkeypatch.setattr(W, "_write_step", lambda shape, tmp, unit: real(BRepPrimAPI_MakeBox(1, 1, 1).Shape(), tmp, unit))
+    code = main(["convert", str(EXAMPLES / "bracket.step"), str(tmp_path / "b.step")])
+    cap = capfd.readouterr()
+    assert code == 1 and "LOST" in cap.out and "geometry lost beyond tolerance" in cap.out
+
+
+@pytest.mark.parametrize("cmd", ["info", "check", "convert"])
+def test_help_explains_every_option(cmd):
+    r = CliRunner().invoke(cli, [cmd, "--help"])
+    assert r.exit_code == 0
+    for opt in {"info": ["--json"], "check": ["--json"], "convert": ["--tolerance", "--unit", "--json"]}[cmd]:
+        assert opt in r.output
+    assert "Exit" in r.output or "exit" in r.output
+
+
+def test_demo_exchange_step(tmp_path):
+    from cli.demo import DemoContext, examples_dir
+    from cli.demo_exchange import run
+
+    lines = []
+    ctx = DemoContext(out=tmp_path, examples=examples_dir(), echo=lines.append)
+    run(ctx)
+    assert ctx.artifacts["part"] == EXAMPLES / "prismatic.step"
+    assert ctx.artifacts["freeform"] == EXAMPLES / "freeform.step"
+    assert ctx.artifacts["bracket"] == EXAMPLES / "bracket.step"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        f"{n}{e}" for n in ("prismatic", "freeform", "bracket") for e in (".iges", ".stl"))
+    text = "\n".join(lines)
+    assert text.count("build123d and cadquery agree") == 3 and "LOST" not in text
