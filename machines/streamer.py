@@ -289,6 +289,9 @@ class Streamer:
         self._write_lock = threading.Lock()
         self._banner_after: ProgramLine | None = None
         self._next_status = 0.0
+        self._program: Sequence[ProgramLine] | None = None
+        self._next = 0
+        self._pumping = False
         self.reader = LineReader(port)
 
     # ------------------------------------------------------------------ reader thread
@@ -319,6 +322,7 @@ class Streamer:
                 self._last_rx = now
                 for raw, msg in msgs:
                     self._on_message(raw, msg, now)
+                self._pump()
                 self._cond.notify_all()
 
     def _on_message(self, raw: str, msg: P.Message, now: float) -> None:
@@ -488,49 +492,72 @@ class Streamer:
             self._halt(reason="error")
         raise f
 
+    def _pump(self) -> None:
+        """Send every line that fits now (caller holds ``self._cond``).
+
+        Called by the sending thread and by the reader thread right after it has taken an
+        answer off the line, so a freed buffer is refilled without a thread switch.
+        """
+        prog = self._program
+        if prog is None or not self._pumping or self._fault is not None or self._port_error is not None:
+            return
+        res = self._result
+        n = len(prog)
+        solo_mode = self.protocol is Protocol.SEND_RESPONSE
+        while self._next < n:
+            pl = prog[self._next]
+            solo = solo_mode or pl.eeprom or (self._inflight and self._inflight[-1].pline.eeprom)
+            if solo:
+                if self._inflight:
+                    return
+            elif self._inflight_bytes + pl.nbytes > self.limit:
+                return
+            try:
+                self._send_line(pl)
+            except (serial.SerialException, OSError) as e:
+                self._port_error = e
+                return
+            self._next += 1
+            res.bytes_sent += pl.nbytes
+            if self._inflight_bytes > res.max_in_flight_bytes:
+                res.max_in_flight_bytes = self._inflight_bytes
+
     def _loop(self, program: Sequence[ProgramLine], res: StreamResult) -> None:
         n = len(program)
-        i = 0
         next_progress = 0.0
-        one_at_a_time = self.protocol is Protocol.SEND_RESPONSE
-        while True:
-            now = time.monotonic()
-            with self._cond:
-                self._raise_fault()
-                if i < n:
-                    pl = program[i]
-                    need = pl.nbytes
-                    solo = one_at_a_time or pl.eeprom or (self._inflight and self._inflight[-1].pline.eeprom)
-                    fits = (not self._inflight) if solo else (self._inflight_bytes + need <= self.limit)
-                    if fits:
-                        try:
-                            self._send_line(pl)
-                        except (serial.SerialException, OSError) as e:
-                            self._port_error = e
-                            self._raise_fault()
-                        res.bytes_sent += need
-                        if self._inflight_bytes > res.max_in_flight_bytes:
-                            res.max_in_flight_bytes = self._inflight_bytes
-                        i += 1
-                        if i < n and now < self._next_status:
-                            continue
-                elif not self._inflight:
-                    break
-                # nothing can be sent: wait for an answer (or the next status poll)
-                if self._inflight:
-                    quiet = now - max(self._last_rx, self._inflight[0].t_sent)
-                    if quiet > self.timeout:
-                        raise ResponseTimeout(f"no answer for {self.timeout:g} s (line "
-                                              f"{self._inflight[0].pline.line_no} outstanding)", path=self.url)
-                wait = min(max(self._next_status - now, 0.0), 0.05)
-                if i >= n or not fits:
+        with self._cond:
+            self._program = program
+            self._next = 0
+            self._pumping = True
+        try:
+            while True:
+                now = time.monotonic()
+                with self._cond:
+                    self._raise_fault()
+                    self._pump()
+                    self._raise_fault()
+                    if self._next >= n and not self._inflight:
+                        break
+                    if self._inflight:
+                        quiet = now - max(self._last_rx, self._inflight[0].t_sent)
+                        if quiet > self.timeout:
+                            self._pumping = False
+                            self._send_rt(RT_HOLD)
+                            raise ResponseTimeout(f"no answer for {self.timeout:g} s (line "
+                                                  f"{self._inflight[0].pline.line_no} outstanding)",
+                                                  path=self.url)
+                    wait = min(max(self._next_status - now, 0.0), 0.05)
                     self._cond.wait(wait if wait > 0 else 0.001)
-            now = time.monotonic()
-            self._maybe_poll(now)
-            self._check_pause()
-            if self.progress is not None and now >= next_progress:
-                next_progress = now + 0.1
-                self.progress(len(self._acked), n, self._status)
+                now = time.monotonic()
+                self._maybe_poll(now)
+                self._check_pause()
+                if self.progress is not None and now >= next_progress:
+                    next_progress = now + 0.1
+                    self.progress(len(self._acked), n, self._status)
+        finally:
+            with self._cond:
+                self._pumping = False
+                self._program = None
         if self.progress is not None:
             self.progress(len(self._acked), n, self._status)
         # a reset we caused (leaving check mode) flushes the receive buffer: wait for its banner
