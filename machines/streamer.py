@@ -93,7 +93,11 @@ class ProgramLine:
 
 
 def clean_line(raw: str) -> str:
-    """Strip ``(...)`` and ``;`` comments, all whitespace and a lone ``%``; upper-case letters."""
+    """Strip ``(...)`` and ``;`` comments, all whitespace and a lone ``%``; upper-case letters.
+
+    This is what GRBL itself does to a line before it stores it, so the cleaned line is
+    what counts against the 80-character line buffer.
+    """
     s = _COMMENT_RE.sub("", raw)
     s = s.split(";", 1)[0]
     if "(" in s:
@@ -101,8 +105,7 @@ def clean_line(raw: str) -> str:
     s = "".join(s.split())
     if s == "%":
         return ""
-    return s.upper() if not s.startswith("$") or s[:2].upper() in ("$J", "$H", "$X", "$C", "$G", "$I", "$N") \
-        or s.startswith("$$") else s
+    return s.upper()
 
 
 def prepare_program(lines: Iterable[str], *, line_chars: int = 80, first_line: int = 1,
