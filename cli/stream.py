@@ -19,6 +19,12 @@ Exit codes:
   9   nothing that speaks GRBL on the port
   10  the port cannot be opened
   130 interrupted (Ctrl-C: feed hold, wait for Hold:0, soft reset)
+
+\b
+grblsim:// options (simulated GRBL 1.1, e.g. grblsim://?timing=real&baud=115200):
+  profile=grbl|grblhal  rx=BYTES blocks=N line=CHARS  timing=instant|real  strict=1
+  baud=B latency_ms=L banner=0 homing=1   faults: error_at=N[,M..] error_code=C
+  alarm_at=N alarm_code=C drop_after=N reset_at=N hang_at=N garbage=P seed=S
 """
 
 
