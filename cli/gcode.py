@@ -1,9 +1,93 @@
-"""`chipload gcode` (placeholder until its issue lands)."""
+"""`chipload gcode`: read a G-code file and report what it does, with a planner-based run time."""
+from __future__ import annotations
+
+from pathlib import Path
+
 import click
 
+from cli.common import emit_json
 
-@click.command("gcode", context_settings={"ignore_unknown_options": True})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def command(args):
-    """Not built yet."""
-    raise click.ClickException("'chipload gcode' is not built yet")
+
+@click.command("gcode")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--machine", default="grbl", show_default=True,
+              help="Machine profile for the time estimate: a name (grbl, grblhal) or a TOML file.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
+@click.option("--max-warnings", type=click.IntRange(0), default=20, show_default=True,
+              help="How many reader warnings to list in the text report (all are in --json).")
+def command(file, machine, as_json, max_warnings):
+    """Read FILE (any G-code) and report lines, moves, cut and rapid lengths, the bounding box,
+    tools, feeds, and the run time estimated with a GRBL-like planner (per-axis rates and
+    accelerations, junction deviation, 16-block look-ahead, arcs as segments) -- not length
+    divided by feed.
+
+    Words the reader does not model are listed with their line numbers; a line it cannot
+    interpret at all is an error (exit 1).
+    """
+    from cam.errors import GcodeError
+    from cam.gcode.reader import read_gcode
+    from cli.toolpath import _machine
+
+    p = Path(file)
+    if not p.exists():
+        raise GcodeError("no such file", path=str(p))
+    try:
+        text = p.read_text(encoding="utf-8", errors="strict")
+    except UnicodeDecodeError:
+        raise GcodeError("not a text file (G-code is ASCII)", path=str(p)) from None
+    prog = read_gcode(text, path=str(p))
+    tp = prog.toolpath
+    prof = _machine(machine)
+    import numpy as np
+
+    from cam.gcode.planner import estimate
+
+    est = estimate(tp, max_rate=[prof.max_rate_mm_min[a] for a in "xyz"],
+                   accel=[prof.acceleration_mm_s2[a] for a in "xyz"],
+                   junction_deviation=prof.junction_deviation_mm, arc_tolerance=prof.arc_tolerance_mm,
+                   buffer=max(1, prof.planner_blocks), dwells=prog.dwells)
+    # tool 0 is "unknown": the moves before the first tool number
+    tools = sorted(({int(t) for t in tp.tool} | {t for _, t in prog.tool_changes}) - {0})
+    feeds = tp.feed[~tp.is_rapid]
+    fs = prog.final_state
+    summary = {
+        "file": str(p), "lines": len(prog.lines), "moves": len(tp),
+        "rapids": int(np.count_nonzero(tp.is_rapid)), "arcs": int(np.count_nonzero(tp.is_arc)),
+        "cut_length_mm": round(tp.cut_length, 3), "rapid_length_mm": round(tp.rapid_length, 3),
+        "bbox_mm": [round(float(v), 4) for v in tp.bbox()] if len(tp) else None,
+        "cut_bbox_mm": [round(float(v), 4) for v in tp.bbox(feed_only=True)] if np.any(~tp.is_rapid) else None,
+        "tools": tools, "tool_changes": len(prog.tool_changes),
+        "feed_range_mm_min": [round(float(feeds.min()), 3), round(float(feeds.max()), 3)] if len(feeds) else None,
+        "units_at_end": "inch" if fs.units == 20 else "mm",
+        "estimated_time_s": round(est.seconds, 2), "cut_time_s": round(est.cut_seconds, 2),
+        "rapid_time_s": round(est.rapid_seconds, 2), "dwell_time_s": round(est.dwell_seconds, 2),
+        "naive_time_s": round(est.naive_seconds, 2), "planner_blocks": est.blocks,
+        "machine": prof.name,
+        "warnings": [{"line": n, "message": m} for n, m in prog.warnings],
+    }
+    if as_json:
+        emit_json(summary)
+        return
+    click.echo(f"{p}: {summary['lines']} lines, {summary['moves']} moves "
+               f"({summary['rapids']} rapids, {summary['arcs']} arcs)")
+    click.echo(f"  cut {tp.cut_length:.1f} mm, rapid {tp.rapid_length:.1f} mm")
+    if summary["bbox_mm"]:
+        b = summary["bbox_mm"]
+        click.echo(f"  box X {b[0]:.3f}..{b[3]:.3f}  Y {b[1]:.3f}..{b[4]:.3f}  Z {b[2]:.3f}..{b[5]:.3f} mm")
+    if summary["feed_range_mm_min"]:
+        click.echo(f"  feeds {summary['feed_range_mm_min'][0]:g}..{summary['feed_range_mm_min'][1]:g} mm/min")
+    click.echo(f"  tools {', '.join(f'T{t}' for t in tools) or 'none'} ({summary['tool_changes']} changes)")
+    click.echo(f"  estimated run time {_hms(est.seconds)} on {prof.name} "
+               f"(cut {_hms(est.cut_seconds)}, rapid {_hms(est.rapid_seconds)}, dwell {_hms(est.dwell_seconds)}; "
+               f"length/feed would say {_hms(est.naive_seconds)})")
+    if prog.warnings:
+        click.echo(f"  {len(prog.warnings)} warning(s):")
+        for n, m in prog.warnings[:max_warnings]:
+            click.echo(f"    line {n}: {m}")
+        if len(prog.warnings) > max_warnings:
+            click.echo(f"    ... {len(prog.warnings) - max_warnings} more (see --json)")
+
+
+def _hms(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"

@@ -1,9 +1,264 @@
-"""`chipload toolpath` (placeholder until its issue lands)."""
+"""`chipload toolpath`: 2.5D operations (face, profile, pocket, drill, helix) or 3D finishing
+(raster, waterline, scallop) on a part, written as G-code for GRBL or LinuxCNC."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
 import click
 
+from cli.common import CUTTER, LENGTH, POSITIVE_LENGTH, Length, emit_json, progress_enabled
 
-@click.command("toolpath", context_settings={"ignore_unknown_options": True})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def command(args):
-    """Not built yet."""
-    raise click.ClickException("'chipload toolpath' is not built yet")
+OPS_25D = ("face", "profile", "pocket", "drill", "helix")
+OPS_3D = ("raster", "waterline", "scallop")
+NONNEG = Length(nonnegative=True)
+
+
+def _part_geometry(part: str, up: str, depth: float | None):
+    """Features of a STEP/IGES/BREP part, or of a DXF profile file (which needs --depth)."""
+    from exchange.features import Features, Pocket, dxf_profiles, features_from_file
+
+    if Path(part).suffix.lower() == ".dxf":
+        import numpy as np
+
+        if depth is None:
+            raise click.UsageError("a DXF profile needs --depth (how deep to cut, mm)")
+        profiles = dxf_profiles(part)
+        outline = profiles[0]
+        x0, y0, x1, y1 = outline.bbox()
+        # DXF geometry: Z = 0 is the material top, the cut goes down to -depth
+        inner = [c for c in profiles[1:]]
+        pockets = [Pocket(c, (), -depth, 0.0) for c in inner]
+        return Features(stock=np.array([x0, y0, -depth, x1, y1, 0.0]), top_z=0.0, bottom_z=-depth,
+                        outline=outline, pockets=pockets, holes=[])
+    return features_from_file(part, up=up)
+
+
+def _machine(name):
+    from machines.profiles import load_profile
+
+    return load_profile(name)
+
+
+def estimate_for(tp, machine):
+    """Planner estimate (s) of a tool path on a machine profile."""
+    from cam.gcode.planner import estimate
+
+    return estimate(tp, max_rate=[machine.max_rate_mm_min[a] for a in "xyz"],
+                    accel=[machine.acceleration_mm_s2[a] for a in "xyz"],
+                    junction_deviation=machine.junction_deviation_mm,
+                    arc_tolerance=machine.arc_tolerance_mm, buffer=max(1, machine.planner_blocks))
+
+
+@click.command("toolpath")
+@click.argument("part", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+              help="G-code file to write (written atomically).")
+@click.option("--op", "op", type=click.Choice(OPS_25D + OPS_3D), default=None,
+              help="Operation on the part's features (2.5D) or surface (3D). One of --op/--job is needed.")
+@click.option("--job", "job", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Job TOML with machine, stock, tools and an ordered list of operations.")
+@click.option("--tool", "tool", type=CUTTER, default="flat:6", show_default=True,
+              help="Cutter: flat:D, ball:D, bull:D:R, vee:D:ANGLE (mm, degrees).")
+@click.option("--stepover", type=POSITIVE_LENGTH, default=None,
+              help="Distance between passes; default 40 % of the tool diameter (face 70 %, 3D 10 %).")
+@click.option("--stepdown", type=POSITIVE_LENGTH, default=None,
+              help="Largest depth per pass; default one pass at full depth.")
+@click.option("--scallop", type=POSITIVE_LENGTH, default=None, help="3D: target cusp height (ball cutters).")
+@click.option("--angle", type=float, default=0.0, show_default=True, help="3D raster direction (degrees from X).")
+@click.option("--feed", type=float, default=800.0, show_default=True, help="Cutting feed (mm/min).")
+@click.option("--plunge", type=float, default=None, help="Plunge/ramp feed (mm/min); default feed / 3.")
+@click.option("--rpm", type=float, default=12000.0, show_default=True, help="Spindle speed (rev/min).")
+@click.option("--safe-z", "safe_z", type=LENGTH, default=None,
+              help="Rapid height (absolute Z); default 5 mm above the stock top.")
+@click.option("--side", type=click.Choice(["outside", "inside", "on"]), default="outside", show_default=True,
+              help="profile: which side of the outline the tool runs on.")
+@click.option("--direction", type=click.Choice(["climb", "conventional"]), default="climb", show_default=True,
+              help="Milling direction with an M3 spindle.")
+@click.option("--tabs", "tabs", type=click.IntRange(0), default=0, show_default=True,
+              help="profile: number of holding tabs (0 = none).")
+@click.option("--tab-width", type=POSITIVE_LENGTH, default=6.0, show_default=True, help="profile: tab width.")
+@click.option("--tab-height", type=POSITIVE_LENGTH, default=1.5, show_default=True,
+              help="profile: tab height above the final depth.")
+@click.option("--lead-in", type=POSITIVE_LENGTH, default=None, help="profile: lead-in arc radius (none by default).")
+@click.option("--lead-out", type=POSITIVE_LENGTH, default=None, help="profile: lead-out arc radius.")
+@click.option("--finish-allowance", type=NONNEG, default=0.0, show_default=True,
+              help="profile/pocket: wall stock left for a finishing pass at exactly one tool radius.")
+@click.option("--entry", type=click.Choice(["helix", "ramp", "plunge"]), default="helix", show_default=True,
+              help="pocket: how each level is entered (plunge only when asked).")
+@click.option("--pattern", type=click.Choice(["offset", "zigzag", "oneway"]), default=None,
+              help="pocket: offset (default) or zigzag; 3D raster: zigzag (default) or oneway.")
+@click.option("--peck", type=POSITIVE_LENGTH, default=None, help="drill: peck depth (default: no pecking).")
+@click.option("--depth", type=POSITIVE_LENGTH, default=None,
+              help="Cut depth below the top: required for DXF profiles; for a STEP part it overrides "
+                   "the final depth of profile/face.")
+@click.option("--up", type=click.Choice(["+z", "-z", "+x", "-x", "+y", "-y"]), default="+z", show_default=True,
+              help="Axis of the part that points up (towards the spindle).")
+@click.option("--tolerance", type=POSITIVE_LENGTH, default=0.01, show_default=True,
+              help="3D: chord tolerance of the cutter-location path.")
+@click.option("--post", type=click.Choice(["grbl", "linuxcnc"]), default=None,
+              help="Post-processor; default grbl (or the job's).")
+@click.option("--units", type=click.Choice(["mm", "inch"]), default=None, help="G-code units; default mm.")
+@click.option("--no-arcs", is_flag=True, help="Do not fit G2/G3 arcs to line runs.")
+@click.option("--arc-tol", type=POSITIVE_LENGTH, default=0.005, show_default=True, help="Arc-fitting tolerance.")
+@click.option("--machine", default=None, help="Machine profile for the time estimate (name or TOML path); default grbl.")
+@click.option("--png", type=click.Path(dir_okay=False), default=None,
+              help="Also draw the tool path over the part outline into this PNG.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary instead of text.")
+@click.pass_context
+def command(ctx, part, output, op, job, tool, stepover, stepdown, scallop, angle, feed, plunge, rpm, safe_z,
+            side, direction, tabs, tab_width, tab_height, lead_in, lead_out, finish_allowance, entry, pattern,
+            peck, depth, up, tolerance, post, units, no_arcs, arc_tol, machine, png, as_json):
+    """Generate a tool path for PART and write it as G-code to OUTPUT.
+
+    PART is a STEP/IGES/BREP part (Z up, or see --up) or a DXF profile (with --depth). 2.5D
+    operations use the part's features: face (stock top to the part top), profile (the outline),
+    pocket (every pocket with its islands), drill (holes no smaller than the tool) and helix
+    (holes larger than the tool). 3D operations finish the part's surface. With --job, the job
+    file's operations run in order with its tools (other cutting options are ignored).
+
+    \b
+    Examples:
+      chipload toolpath part.step -o part.nc --op pocket --tool flat:6 --stepdown 2
+      chipload toolpath part.step -o part.nc --op profile --tabs 4 --lead-in 3
+      chipload toolpath part.step -o part.nc --job job.toml --json
+    """
+    from cam.atomic import write_lines
+    from cam.errors import InvalidInput
+    from cam.gcode.post import emit
+
+    if (op is None) == (job is None):
+        raise click.UsageError("give exactly one of --op or --job")
+    t0 = time.perf_counter()
+    tools_desc = {}
+    if job is not None:
+        from cam.job import load_job, run_job
+
+        j = load_job(job)
+        feats = _part_geometry(part, up, depth)
+        tp, info = run_job(j, feats)
+        tools_desc = info["tools"]
+        post = post or j.post
+        units = units or j.units
+        machine = machine or j.profile
+        outline = feats.outline
+        stock = info["stock"]
+    elif op in OPS_3D:
+        from cam.finishing import finish
+        from exchange.mesh import tessellate
+        from exchange.read import read_shape
+
+        shape = read_shape(part).shape
+        tris, _ = tessellate(shape)
+        progress = None
+        if progress_enabled(ctx):
+            def progress(done, message=""):
+                click.echo(f"\r{op}: {100 * done:5.1f} % {message[:40]:40s}", nl=False, err=True)
+        tp = finish(op, tris, tool, stepover=stepover, scallop=scallop, stepdown=stepdown, angle=angle,
+                    feed=feed, plunge=plunge or feed / 3, rpm=rpm, safe_z=safe_z, tolerance=tolerance,
+                    pattern=pattern or "zigzag", progress=progress)
+        if progress is not None:
+            click.echo("", err=True)
+        import numpy as np
+
+        outline = None
+        lo, hi = tris.reshape(-1, 3).min(axis=0), tris.reshape(-1, 3).max(axis=0)
+        stock = np.concatenate([lo, hi]).tolist()
+        tools_desc = {1: tool.spec()}
+    else:
+        tp, outline, stock = _single_op(part, op, tool=tool, stepover=stepover, stepdown=stepdown, feed=feed,
+                                        plunge=plunge, rpm=rpm, safe_z=safe_z, side=side, direction=direction,
+                                        tabs=tabs, tab_width=tab_width, tab_height=tab_height, lead_in=lead_in,
+                                        lead_out=lead_out, finish_allowance=finish_allowance, entry=entry,
+                                        pattern=pattern, peck=peck, depth=depth, up=up)
+        tools_desc = {1: tool.spec()}
+    if len(tp) == 0:
+        raise InvalidInput("the operation produced no moves", path=part)
+    post = post or "grbl"
+    units = units or "mm"
+    lines = emit(tp, post=post, units=units, arc_fit=not no_arcs, arc_tol=arc_tol,
+                 program_name=f"{Path(part).name} {op or Path(job).name}", tools=tools_desc)
+    n_lines = write_lines(output, lines)
+    est = estimate_for(tp, _machine(machine or "grbl"))
+    if png:
+        from cli.plot import plot_toolpath
+
+        outl = [outline.sample(0.01)] if outline is not None else None
+        plot_toolpath(png, tp, outline=outl, title=Path(part).name, stock=stock)
+    ops = []
+    for nm, a, b in tp.ops:
+        if ops and ops[-1]["name"] == nm:
+            ops[-1]["moves"] += b - a
+        else:
+            ops.append({"name": nm, "moves": b - a})
+    summary = {
+        "output": str(output), "post": post, "units": units, "moves": len(tp), "lines": n_lines,
+        "cut_length_mm": round(tp.cut_length, 3), "rapid_length_mm": round(tp.rapid_length, 3),
+        "estimated_time_s": round(est.seconds, 2), "naive_time_s": round(est.naive_seconds, 2),
+        "bbox_mm": [round(float(v), 4) for v in tp.bbox()], "operations": ops,
+        "tools": {str(k): v for k, v in tools_desc.items()}, "elapsed_s": round(time.perf_counter() - t0, 2),
+    }
+    if as_json:
+        emit_json(summary)
+        return
+    click.echo(f"{output}: {n_lines} lines, {len(tp)} moves ({post}, {units})")
+    click.echo(f"  cut {summary['cut_length_mm']:.1f} mm, rapid {summary['rapid_length_mm']:.1f} mm, "
+               f"estimated {_hms(est.seconds)} (length/feed would say {_hms(est.naive_seconds)})")
+    b = summary["bbox_mm"]
+    click.echo(f"  box X {b[0]:.3f}..{b[3]:.3f}  Y {b[1]:.3f}..{b[4]:.3f}  Z {b[2]:.3f}..{b[5]:.3f} mm")
+    for o in ops:
+        click.echo(f"  {o['name']}: {o['moves']} moves")
+    if png:
+        click.echo(f"  picture: {png}")
+
+
+def _hms(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+def _single_op(part, op, *, tool, stepover, stepdown, feed, plunge, rpm, safe_z, side, direction, tabs,
+               tab_width, tab_height, lead_in, lead_out, finish_allowance, entry, pattern, peck, depth, up):
+    from cam.errors import InvalidInput
+    from cam.ops import Feeds, Tabs, drill, face, helix, pocket, profile
+    from cam.ops.drill import Hole
+    from cam.toolpath import Toolpath
+
+    f = _part_geometry(part, up, depth)
+    top = f.top_z if Path(part).suffix.lower() == ".dxf" else float(f.stock[5])
+    feeds = Feeds(feed=feed, plunge=plunge, rpm=rpm, safe_z=top + 5.0 if safe_z is None else safe_z)
+    so = stepover if stepover is not None else 0.4 * tool.diameter
+    if op == "face":
+        final = f.top_z - depth if (depth and Path(part).suffix.lower() != ".dxf") else f.top_z
+        tp = face(f.stock[[0, 1, 3, 4]], tool, top_z=max(top, final), final_z=final, stepover=stepover,
+                  stepdown=stepdown, feeds=feeds)
+    elif op == "profile":
+        if f.outline is None:
+            raise InvalidInput("the part has no outline to profile", path=part)
+        final = f.bottom_z if depth is None or Path(part).suffix.lower() == ".dxf" else top - depth
+        tp = profile(f.outline, tool, top_z=top, final_z=final, side=side, direction=direction,
+                     stepdown=stepdown, finish_allowance=finish_allowance,
+                     tabs=Tabs(tabs, tab_width, tab_height) if tabs else None, lead_in=lead_in,
+                     lead_out=lead_out, feeds=feeds)
+    elif op == "pocket":
+        if not f.pockets:
+            raise InvalidInput("the part has no pockets", path=part)
+        if pattern == "oneway":
+            raise click.BadParameter("pocket patterns are offset and zigzag", param_hint="--pattern")
+        paths = [pocket(p.region, tool, top_z=max(p.top, top) if p.top >= f.top_z - 1e-9 else p.top,
+                        final_z=p.floor, stepover=so, stepdown=stepdown, pattern=pattern or "offset",
+                        entry=entry, finish_allowance=finish_allowance, direction=direction, feeds=feeds)
+                 for p in f.pockets]
+        tp = Toolpath.concat(paths)
+    else:
+        holes = [Hole(h.x, h.y, h.diameter, top if h.top >= f.top_z - 1e-9 else h.top, h.bottom, h.through)
+                 for h in f.holes]
+        if op == "drill":
+            holes = [h for h in holes if h.diameter >= tool.diameter - 1e-9]
+        else:
+            holes = [h for h in holes if h.diameter > tool.diameter + 1e-9]
+        if not holes:
+            raise InvalidInput(f"no holes for a {op} with {tool.spec()}", path=part)
+        tp = drill(holes, tool, peck=peck, feeds=feeds) if op == "drill" else \
+            helix(holes, tool, stepover=stepover, direction=direction, feeds=feeds)
+    return tp, f.outline, f.stock.tolist()

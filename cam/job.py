@@ -1,0 +1,299 @@
+"""Machining jobs: machine, stock, tools and an ordered list of operations, from TOML.
+
+A job file looks like this (lengths in mm, absolute Z in the part's frame, Z up)::
+
+    [machine]
+    profile = "grbl"       # machine profile for the run-time estimate (machines/profiles)
+    post = "grbl"          # grbl | linuxcnc
+    units = "mm"           # mm | inch
+    safe_z = 30            # default: stock top + 5
+
+    [stock]
+    margin = 2             # stock box = part box grown by this in X and Y
+    top = 26               # stock top Z (default: the part's top)
+
+    [[tools]]
+    number = 1
+    cutter = "flat:6"
+    rpm = 12000
+    feed = 900             # mm/min
+    plunge = 300
+
+    [[operations]]
+    op = "face"            # face | profile | pocket | drill | helix
+    tool = 1
+    stepdown = 0.5
+
+Each operation takes the options of its :mod:`cam.ops` function (``stepover``, ``stepdown``,
+``side``, ``direction``, ``tabs = {count, width, height}``, ``lead_in``, ``lead_out``,
+``finish_allowance``, ``entry``, ``pattern``, ``ramp_angle``, ``peck``, ``retract``,
+``final_z``, ``top_z``...) plus hole filters for ``drill``/``helix`` (``diameter``,
+``min_diameter``, ``max_diameter``, ``through``). Features come from the part (an object
+with ``stock``, ``top_z``, ``bottom_z``, ``outline``, ``pockets``, ``holes``, as
+:class:`exchange.features.Features`), so this module stays free of any CAD library.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cam.cutters import Cutter, parse_cutter
+from cam.errors import CutterError, InvalidInput
+from cam.toolpath import Toolpath
+
+__all__ = ["Job", "Tool", "Operation", "load_job", "parse_job", "run_job", "OP_KINDS"]
+
+OP_KINDS = ("face", "profile", "pocket", "drill", "helix")
+_MACHINE_KEYS = {"profile", "post", "units", "safe_z", "clearance"}
+_STOCK_KEYS = {"margin", "top", "box"}
+_TOOL_KEYS = {"number", "cutter", "rpm", "feed", "plunge", "name"}
+_OP_KEYS = {
+    "face": {"stepover", "stepdown", "overrun", "final_z", "top_z"},
+    "profile": {"side", "direction", "stepdown", "finish_allowance", "finish_passes", "tabs", "lead_in",
+                "lead_out", "ramp_angle", "final_z", "top_z", "contour"},
+    "pocket": {"stepover", "stepdown", "pattern", "entry", "ramp_angle", "finish_allowance", "direction",
+               "final_z", "top_z"},
+    "drill": {"peck", "retract", "break_through", "diameter", "min_diameter", "max_diameter", "through"},
+    "helix": {"pitch", "ramp_angle", "stepover", "direction", "diameter", "min_diameter", "max_diameter",
+              "through"},
+}
+_COMMON_OP_KEYS = {"op", "tool", "name", "feed", "plunge", "rpm"}
+
+
+@dataclass(frozen=True)
+class Tool:
+    number: int
+    cutter: Cutter
+    rpm: float = 12000.0
+    feed: float = 800.0
+    plunge: float | None = None
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class Operation:
+    op: str
+    tool: int
+    options: dict
+    name: str
+
+
+@dataclass(frozen=True)
+class Job:
+    """A parsed job (see the module docstring for the file format)."""
+
+    tools: dict
+    operations: tuple
+    profile: str = "grbl"
+    post: str = "grbl"
+    units: str = "mm"
+    safe_z: float | None = None
+    clearance: float = 1.0
+    stock_margin: float = 0.0
+    stock_top: float | None = None
+    stock_box: tuple | None = None
+    source: str = ""
+
+
+def _err(msg, src):
+    return InvalidInput(msg, path=src or None)
+
+
+def _unknown(d: dict, allowed: set, where: str, src: str):
+    extra = sorted(set(d) - allowed)
+    if extra:
+        raise _err(f"{where}: unknown key(s) {', '.join(extra)}; valid: {', '.join(sorted(allowed))}", src)
+
+
+def _num(v, what, src, *, positive=False, nonneg=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise _err(f"{what} must be a number, got {v!r}", src)
+    if positive and not v > 0:
+        raise _err(f"{what} must be positive, got {v!r}", src)
+    if nonneg and v < 0:
+        raise _err(f"{what} must not be negative, got {v!r}", src)
+    return float(v)
+
+
+def parse_job(data: dict, *, source: str = "") -> Job:
+    """Validate a job dictionary (as read from TOML).
+
+    Raises
+    ------
+    InvalidInput
+        Unknown keys or operation kinds (the valid ones are listed), a missing or duplicate
+        tool, an operation using an undefined tool, bad numbers or cutter spellings.
+    """
+    src = source
+    _unknown(data, {"machine", "stock", "tools", "operations"}, "job", src)
+    m = data.get("machine", {})
+    _unknown(m, _MACHINE_KEYS, "[machine]", src)
+    s = data.get("stock", {})
+    _unknown(s, _STOCK_KEYS, "[stock]", src)
+    tools = {}
+    for t in data.get("tools", []):
+        _unknown(t, _TOOL_KEYS, "[[tools]]", src)
+        if "number" not in t or "cutter" not in t:
+            raise _err("every [[tools]] entry needs number and cutter", src)
+        n = int(t["number"])
+        if n in tools:
+            raise _err(f"tool {n} is defined twice", src)
+        try:
+            cutter = parse_cutter(t["cutter"])
+        except CutterError as e:
+            raise _err(f"tool {n}: {e}", src) from None
+        tools[n] = Tool(n, cutter, _num(t.get("rpm", 12000.0), f"tool {n} rpm", src, nonneg=True),
+                        _num(t.get("feed", 800.0), f"tool {n} feed", src, positive=True),
+                        None if t.get("plunge") is None else _num(t["plunge"], f"tool {n} plunge", src,
+                                                                  positive=True),
+                        str(t.get("name", "")))
+    ops = []
+    for i, o in enumerate(data.get("operations", [])):
+        kind = str(o.get("op", "")).lower()
+        if kind not in OP_KINDS:
+            raise _err(f"operation {i + 1}: unknown op {o.get('op')!r}; valid: {', '.join(OP_KINDS)}", src)
+        _unknown(o, _OP_KEYS[kind] | _COMMON_OP_KEYS, f"operation {i + 1} ({kind})", src)
+        tn = int(o.get("tool", 1))
+        if tn not in tools:
+            raise _err(f"operation {i + 1} ({kind}) uses tool {tn}, which [[tools]] does not define", src)
+        opts = {k: v for k, v in o.items() if k not in ("op", "tool", "name")}
+        ops.append(Operation(kind, tn, opts, str(o.get("name", f"{kind} {i + 1}"))))
+    if not ops:
+        raise _err("the job has no [[operations]]", src)
+    box = s.get("box")
+    if box is not None and (len(box) != 6):
+        raise _err("[stock] box needs 6 numbers x0, y0, z0, x1, y1, z1", src)
+    return Job(tools=tools, operations=tuple(ops), profile=str(m.get("profile", "grbl")),
+               post=str(m.get("post", "grbl")), units=str(m.get("units", "mm")),
+               safe_z=None if m.get("safe_z") is None else _num(m["safe_z"], "safe_z", src),
+               clearance=_num(m.get("clearance", 1.0), "clearance", src, nonneg=True),
+               stock_margin=_num(s.get("margin", 0.0), "stock margin", src, nonneg=True),
+               stock_top=None if s.get("top") is None else _num(s["top"], "stock top", src),
+               stock_box=None if box is None else tuple(_num(v, "stock box", src) for v in box),
+               source=src)
+
+
+def load_job(path) -> Job:
+    """Read and validate a job TOML file."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise InvalidInput(f"not valid TOML: {e}", path=str(p)) from None
+    return parse_job(data, source=str(p))
+
+
+def stock_box(job: Job, part) -> np.ndarray:
+    """The stock box (6,) for a part: explicit, or the part box grown by the margin."""
+    if job.stock_box is not None:
+        return np.array(job.stock_box, float)
+    b = np.array(part.stock, float).copy()
+    b[:2] -= job.stock_margin
+    b[3:5] += job.stock_margin
+    if job.stock_top is not None:
+        b[5] = job.stock_top
+    return b
+
+
+def _select_holes(holes, o: dict):
+    out = []
+    for h in holes:
+        if "diameter" in o and abs(h.diameter - float(o["diameter"])) > 1e-6:
+            continue
+        if "min_diameter" in o and h.diameter < float(o["min_diameter"]) - 1e-9:
+            continue
+        if "max_diameter" in o and h.diameter > float(o["max_diameter"]) + 1e-9:
+            continue
+        if "through" in o and bool(o["through"]) != h.through:
+            continue
+        out.append(h)
+    return out
+
+
+def run_job(job: Job, part) -> tuple[Toolpath, dict]:
+    """All operations of ``job`` on ``part``, in order, joined into one tool path.
+
+    Returns
+    -------
+    toolpath : Toolpath
+        Ops named by the job's operation names (sub-ops such as ``" finish"`` appended).
+    info : dict
+        ``tools`` (number -> cutter spelling), ``stock`` (6,), ``safe_z``, per-operation
+        feature counts.
+
+    Raises
+    ------
+    InvalidInput
+        An operation whose features are missing (no outline, no pockets, no matching holes),
+        or whose options its operation rejects.
+    """
+    from cam.ops import Feeds, Tabs, drill, face, helix, pocket, profile
+    from cam.ops.drill import Hole
+    from cam.ops.link import nearest_order
+
+    box = stock_box(job, part)
+    top = float(box[5])
+    safe_z = job.safe_z if job.safe_z is not None else top + 5.0
+    paths, counts = [], []
+    pos = np.array([0.0, 0.0])
+    for op in job.operations:
+        t = job.tools[op.tool]
+        o = dict(op.options)
+        feeds = Feeds(feed=float(o.pop("feed", t.feed)), plunge=o.pop("plunge", t.plunge),
+                      rpm=float(o.pop("rpm", t.rpm)), safe_z=safe_z, clearance=job.clearance, tool=t.number)
+        try:
+            if op.op == "face":
+                tp = face(box[[0, 1, 3, 4]], t.cutter, top_z=float(o.pop("top_z", top)),
+                          final_z=float(o.pop("final_z", part.top_z)), feeds=feeds, name=op.name, **o)
+                n = 1
+            elif op.op == "profile":
+                if part.outline is None:
+                    raise InvalidInput("the part has no outline to profile")
+                o.pop("contour", None)
+                tabs = o.pop("tabs", None)
+                if tabs is not None:
+                    tabs = Tabs(**tabs)
+                tp = profile(part.outline, t.cutter, top_z=float(o.pop("top_z", top)),
+                             final_z=float(o.pop("final_z", part.bottom_z)), tabs=tabs, feeds=feeds,
+                             name=op.name, **o)
+                n = 1
+            elif op.op == "pocket":
+                if not part.pockets:
+                    raise InvalidInput("the part has no pockets")
+                final = o.pop("final_z", None)
+                top_o = o.pop("top_z", None)
+                order = nearest_order(part.pockets,
+                                      lambda p, q: (p, p.boundary.vertices[0], p.boundary.vertices[0]), pos)
+                sub = [pocket(p.region, t.cutter, top_z=float(top_o if top_o is not None else max(p.top, top)
+                                                               if p.top >= part.top_z - 1e-9 else p.top),
+                              final_z=float(final if final is not None else p.floor), feeds=feeds,
+                              name=op.name, **o) for p in order]
+                tp = Toolpath.concat(sub)
+                n = len(sub)
+            else:
+                sel = {k: o.pop(k) for k in ("diameter", "min_diameter", "max_diameter", "through") if k in o}
+                holes = _select_holes(part.holes, sel)
+                if not holes:
+                    raise InvalidInput(f"no holes match {sel or 'the operation'}")
+                # holes that start at the part top begin at the stock top
+                holes = [Hole(h.x, h.y, h.diameter, top if h.top >= part.top_z - 1e-9 else h.top, h.bottom,
+                              h.through) for h in holes]
+                fn = drill if op.op == "drill" else helix
+                tp = fn(holes, t.cutter, feeds=feeds, name=op.name, **o)
+                n = len(holes)
+        except TypeError as e:
+            raise InvalidInput(f"operation {op.name!r}: {e}", path=job.source or None) from None
+        except InvalidInput as e:
+            raise InvalidInput(f"operation {op.name!r}: {e}", path=job.source or None) from None
+        if len(tp):
+            pos = tp.end[-1, :2]
+        paths.append(tp)
+        counts.append({"name": op.name, "op": op.op, "tool": t.number, "features": n, "moves": len(tp)})
+    tp = Toolpath.concat(paths)
+    info = {"tools": {n: t.cutter.spec() for n, t in job.tools.items()}, "stock": box.tolist(),
+            "safe_z": safe_z, "operations": counts}
+    return tp, info
