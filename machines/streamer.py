@@ -350,9 +350,10 @@ class Streamer:
             if self.on_error is OnError.STOP and self._fault is None:
                 self._holding = True
                 self._send_rt(RT_HOLD)
+                where = f"line {pl.line_no}" if pl.line_no else "a line chipload added (resume or check)"
                 self._fault = ControllerError(
-                    f"line {pl.line_no}: error:{msg.code} {msg.text} (sent: {pl.text})",
-                    code=msg.code, line=pl.line_no, path=self.url)
+                    f"{where}: error:{msg.code} {msg.text} (sent: {pl.text})",
+                    code=msg.code, line=pl.line_no or None, path=self.url)
             return
         if isinstance(msg, P.Status):
             self.log.add("rx", raw, kind="status", t=now)

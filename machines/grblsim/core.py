@@ -123,6 +123,8 @@ class GrblSim:
         self._hold_stop = math.inf
         self._eols = 0
         self._wake = -math.inf
+        self._limits_key = None
+        self._limits = ({}, {})
         self.planner = Planner(self.depth, junction_deviation=self.profile.junction_deviation_mm,
                                instant=self.instant)
         self._power_up(now, banner=self.opt.banner)
@@ -1053,8 +1055,13 @@ class GrblSim:
         if length < 1e-9:
             return None
         unit = tuple(x / length for x in d)
-        rates = {a: self.settings[110 + i] / 60.0 for i, a in enumerate("xyz")}
-        accs = {a: float(self.settings[120 + i]) for i, a in enumerate("xyz")}
+        st = self.settings
+        key = (st[110], st[111], st[112], st[120], st[121], st[122])
+        if self._limits_key != key:
+            self._limits_key = key
+            self._limits = ({a: st[110 + i] / 60.0 for i, a in enumerate("xyz")},
+                            {a: float(st[120 + i]) for i, a in enumerate("xyz")})
+        rates, accs = self._limits
         vmax = axis_limited(unit, rates, 1e9)
         nominal = vmax if rapid or feed is None else min(feed / 60.0, vmax)
         accel = axis_limited(unit, accs, 1e9)

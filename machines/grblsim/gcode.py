@@ -31,6 +31,8 @@ M_GROUPS: dict[int, str] = {
 VALUE_LETTERS = set("FIJKLNPRSTXYZ")
 AXES = ("X", "Y", "Z")
 _NUM_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)")
+_DROP = bytes(range(0x21)) + b"\x7f"
+_PLAIN_RE = re.compile(rb"[\x21-\x7e]*")
 
 
 class GrblStatus(Exception):
@@ -47,6 +49,10 @@ def prepare(raw: bytes) -> tuple[str, bool]:
     Whitespace and control characters are dropped, ``(...)`` and ``;`` comments removed,
     letters upper-cased. ``overflowed`` is decided by the caller from the length.
     """
+    if b"(" not in raw and b";" not in raw and b"/" not in raw and b"%" not in raw:
+        fast = raw.translate(None, _DROP)
+        if _PLAIN_RE.fullmatch(fast):
+            return fast.decode("ascii").upper(), False
     out = []
     in_paren = False
     for b in raw:
