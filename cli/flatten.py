@@ -184,8 +184,7 @@ def flatten_file(part, *, mode="auto", k=DEFAULT_K, convention="ansi", thickness
     if mode in ("auto", "sheet"):
         if model.volume > 0 and t > 0:
             try:
-                pieces, rep = _sheet(model, thickness=t, k=k, convention=convention, base=base,
-                                     strict=mode == "auto")
+                pieces, rep = _sheet(model, thickness=t, k=k, convention=convention, base=base, strict=True)
             except FlattenError as e:
                 if mode == "sheet":
                     raise FlattenError(str(e), path=str(part)) from e

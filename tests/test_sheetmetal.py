@@ -151,6 +151,60 @@ def test_thickness_too_large_for_outer_bend_is_refused(bracket_model):
         unfold_sheet(bracket_model, thickness=5.0)
 
 
+def _profile_part(points, width=20.0):
+    from build123d import BuildPart, BuildSketch, Polygon, extrude
+
+    with BuildPart() as p:
+        with BuildSketch():
+            Polygon(*points, align=None)
+        extrude(amount=width)
+    return p.part
+
+
+# sharp-cornered sheet profiles, T = 2 (x, y in mm), extruded 20 mm
+SHARP_PROFILES = {
+    "L": [(0, 0), (50, 0), (50, 2), (2, 2), (2, 30), (0, 30)],
+    "U": [(0, 0), (50, 0), (50, 2), (2, 2), (2, 30), (30, 30), (30, 32), (0, 32)],
+    "Z": [(0, 0), (30, 0), (30, 38), (58, 38), (58, 40), (28, 40), (28, 2), (0, 2)],
+}
+
+
+@pytest.mark.parametrize("name", sorted(SHARP_PROFILES))
+@pytest.mark.parametrize("k", [0.5, 0.3, 0.44])
+def test_sharp_bends_unfold_to_the_neutral_surface(name, k):
+    """With zero bend radius the neutral fibre K T from the inner skin turns a sharp corner:
+    each 90 deg bend adds 2 K T to the inner skin's straight lengths. For K = 0.5 that is the
+    mid surface, whose area is volume / T."""
+    t, w = 2.0, 20.0
+    part = _profile_part(SHARP_PROFILES[name], w)
+    fp = unfold_sheet(_model_of(part), thickness=t, k=k)
+    # inner skin straight lengths: the mid line's length (volume / T / width) minus T per bend
+    n_bends = {"L": 1, "U": 2, "Z": 2}[name]
+    mid_len = part.volume / t / w
+    inner = mid_len - n_bends * t
+    expected = inner + n_bends * 2 * k * t
+    x0, y0, x1, y1 = fp.outline.bbox()
+    assert sorted([x1 - x0, y1 - y0]) == pytest.approx(sorted([w, expected]), rel=1e-9)
+    assert fp.area_flat == pytest.approx(expected * w, rel=1e-9)
+    assert len(fp.bends) == n_bends and all(b.inner_radius == 0 for b in fp.bends)
+    assert all(b.angle == pytest.approx(math.pi / 2) for b in fp.bends)
+    assert len(fp.outline.vertices) == 4, "no spikes or gaps left at the sharp bends"
+    if k == 0.5:
+        assert fp.area_flat == pytest.approx(part.volume / t, rel=1e-9)
+    dirs = sorted(b.direction for b in fp.bends)
+    assert dirs == (["down", "up"] if name == "Z" else ["down"] * n_bends)
+
+
+def test_slot_as_wide_as_the_sheet_is_not_a_bend():
+    """Slot walls one thickness apart must not be taken for sharp flanges."""
+    from build123d import Box, Pos
+
+    plate = Box(60, 40, 2) - Pos(0, 0, 0) * Box(2, 20, 4)
+    fp = unfold_sheet(_model_of(plate), thickness=2.0)
+    assert fp.bends == [] and len(fp.inner) == 1
+    assert fp.area_flat == pytest.approx(60 * 40 - 2 * 20, rel=1e-12)
+
+
 def test_chain_loops_reports_open_chains():
     sq = [np.array([[0.0, 0], [1, 0]]), np.array([[1.0, 0], [1, 1]]), np.array([[1.0, 1], [0, 1]]),
           np.array([[0.0, 1], [0, 0]])]
@@ -167,7 +221,8 @@ def _sheet_rows():
     return rows
 
 
-SHARP = {"openamr__PT1.00.00.243_Cover.STEP"}
+#: filed as sheet metal, but its legs are 3 mm thick under a 1 mm top: not one thickness
+NOT_A_SHEET = {"openamr__PT1.00.00.243_Cover.STEP"}
 
 
 @pytest.mark.parametrize("row", _sheet_rows() if CORPUS.is_dir() else [], ids=lambda r: r["file"][9:30])
@@ -175,8 +230,16 @@ def test_corpus_sheet_metal_flat_area_equals_neutral_area(row, corpus):
     from exchange.read import read_shape
     from exchange.sheet import estimate_thickness, sheet_model
 
-    if row["file"] in SHARP:
-        pytest.xfail("zero-radius (sharp) bends are not unfolded yet")
+    if row["file"] in NOT_A_SHEET:
+        from cli.flatten import flatten_file
+
+        # refused as sheet metal (its flat area cannot match volume / T), flattened face by face
+        with pytest.raises(FlattenError, match="not a constant-thickness sheet"):
+            flatten_file(corpus / row["file"], mode="sheet")
+        res = flatten_file(corpus / row["file"])
+        assert res.report["mode"] == "surface" and res.report["exact"]
+        assert res.report["area_flat"] == pytest.approx(float(row["area"]), rel=1e-3)
+        return
     part = read_shape(corpus / row["file"])
     m = sheet_model(part.shape, path=part.path)
     t = estimate_thickness(m)

@@ -195,6 +195,139 @@ def _local_map(f, thickness: float, k_ansi: float):
                        "only planes, cylinders and cones unroll exactly")
 
 
+def _sheet_planes(faces, thickness: float, tol: float = 1e-3) -> dict:
+    """Planar faces with an antiparallel plane one thickness behind them, mapped to those
+    partners: candidates for the sheet's skins (outline and hole walls rarely have one)."""
+    planes = [f for f in faces if f.kind == "plane"]
+    if not planes:
+        return {}
+    n = np.array([f.zdir * (1.0 if f.forward else -1.0) for f in planes])
+    o = np.array([f.origin for f in planes])
+    idx = np.array([f.index for f in planes])
+    out = {}
+    for i, f in enumerate(planes):
+        anti = n @ n[i] < -1.0 + 1e-9
+        hit = anti & (np.abs((o[i] - o) @ n[i] - thickness) <= tol)
+        if hit.any():
+            out[f.index] = set(idx[hit].tolist())
+    return out
+
+
+def _convex(fa, fb, edge_xyz) -> bool:
+    """Whether the edge between planar faces a and b is convex (material inside the corner)."""
+    na = fa.zdir * (1.0 if fa.forward else -1.0)
+    pts = np.concatenate([u.xyz for w in fb.wires for u in w])
+    e0, e1 = edge_xyz[0], edge_xyz[-1]
+    ed = (e1 - e0) / np.linalg.norm(e1 - e0)
+    off = pts - e0
+    off -= np.outer(off @ ed, ed)
+    far = pts[int(np.argmax(np.linalg.norm(off, axis=1)))]
+    return float((far - e0) @ na) < 0
+
+
+def _sharp_links(model, sheet: dict, smooth: dict) -> dict:
+    """Non-tangent edges between skin planes that are sharp bends.
+
+    A sharp bend joins two skin planes whose partners (the other skin) meet along an edge of
+    the opposite convexity (outer corner convex, inner corner concave). A slot or notch whose
+    walls happen to be one thickness apart fails this: all its edges are convex.
+    """
+    faces = model.faces
+    pair_edges: dict = {}
+    for ei, e in enumerate(model.edges):
+        if len(e.faces) == 2 and e.faces[0] != e.faces[1]:
+            pair_edges.setdefault(frozenset(e.faces), []).append(ei)
+    first_use = {}
+    for f in faces:
+        for w in f.wires:
+            for u in w:
+                first_use.setdefault((u.edge, f.index), u)
+    out = {}
+    for ei, e in enumerate(model.edges):
+        if ei in smooth or len(e.faces) != 2 or e.faces[0] == e.faces[1] or not e.angle == e.angle:
+            continue
+        a, b = e.faces
+        if a not in sheet or b not in sheet or not (1e-6 < e.angle < math.pi - 1e-6):
+            continue
+        ua = first_use[(ei, a)]
+        if ua.kind != "line":
+            continue
+        cv = _convex(faces[a], faces[b], ua.xyz)
+        ok = False
+        for pa in sheet[a]:
+            for pb in sheet[b]:
+                for ej in pair_edges.get(frozenset((pa, pb)), ()):
+                    uj = first_use[(ej, pa)]
+                    if uj.kind == "line" and _convex(faces[pa], faces[pb], uj.xyz) != cv:
+                        ok = True
+        if ok:
+            out[ei] = e.faces
+    return out
+
+
+def _sharp_shift(fa, fb, ua, ub, dst, rigid_b, map_b, thickness, ka, angle, bridges, bends, edge):
+    """Move face B off a sharp (zero-radius) bend so the pattern has the neutral surface's length.
+
+    With no bend radius the neutral fibre, K T from the inner skin, turns a sharp corner: the
+    inner skin gains ``2 K T tan(theta/2)``, the outer skin loses ``2 (1 - K) T tan(theta/2)``.
+    """
+    concave = not _convex(fa, fb, ub.xyz)
+    tan_half = math.tan(0.5 * angle)
+    delta = 2 * ka * thickness * tan_half if concave else -2 * (1 - ka) * thickness * tan_half
+    q, t = rigid_b
+    uvs = np.concatenate([u.uv for w in fb.wires for u in w])
+    flat_b = unroll.apply_rigid(map_b(uvs), q, t)
+    d = dst[-1] - dst[0]
+    d = d / np.linalg.norm(d)
+    perp = np.array([-d[1], d[0]])
+    if float((flat_b.mean(axis=0) - dst[0]) @ perp) < 0:
+        perp = -perp
+    shift = delta * perp
+    bridges.append((dst[0], dst[0] + shift))
+    bridges.append((dst[-1], dst[-1] + shift))
+    line = np.stack([dst[0], dst[-1]]) + 0.5 * shift
+    bends.append(Bend(face=-1, line=line, angle=float(angle), inner_radius=0.0,
+                      direction="up" if concave else "down", allowance=float(delta),
+                      zone=np.stack([np.stack([dst[0], dst[-1]]), np.stack([dst[0], dst[-1]]) + shift])))
+    return q, t + shift
+
+
+def _bridge(boundary, bridges, gap: float = CHAIN_GAP) -> None:
+    """Join boundary polylines across the gaps (or overlaps) a sharp bend opens at its ends."""
+    if not bridges:
+        return
+    for p, q in bridges:
+        for x, y in ((p, q), (q, p)):
+            ends = [i for i, (b, _) in enumerate(boundary) if np.linalg.norm(b[-1] - x) <= gap]
+            starts = [i for i, (b, _) in enumerate(boundary) if np.linalg.norm(b[0] - y) <= gap]
+            if len(ends) == 1 and len(starts) == 1:
+                i = ends[0]
+                boundary.append((np.stack([boundary[i][0][-1], boundary[starts[0]][0][0]]), "line"))
+                break
+
+
+def _drop_spikes(v: np.ndarray, b: np.ndarray, eps: float = 1e-9):
+    """Remove vertices where a closed line contour turns straight back (zero-width spikes)."""
+    changed = True
+    while changed and len(v) > 3:
+        changed = False
+        n = len(v)
+        for i in range(n):
+            ip, inx = (i - 1) % n, (i + 1) % n
+            if b[ip] != 0 or b[i] != 0:
+                continue
+            d0, d1 = v[i] - v[ip], v[inx] - v[i]
+            l0, l1 = np.hypot(*d0), np.hypot(*d1)
+            if l0 <= eps or l1 <= eps or (abs(d0[0] * d1[1] - d0[1] * d1[0]) <= eps * max(l0, l1)
+                                          and float(d0 @ d1) < 0) or \
+                    (abs(d0[0] * d1[1] - d0[1] * d1[0]) <= eps * max(l0, l1) and float(d0 @ d1) > 0):
+                v = np.delete(v, i, axis=0)
+                b = np.delete(b, i)
+                changed = True
+                break
+    return v, b
+
+
 def _poly_area(xy: np.ndarray) -> float:
     x, y = xy[:, 0], xy[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
@@ -279,7 +412,8 @@ def _loop_contour(parts) -> Contour:
         v, b = _arc_or_line(xy, kind)
         verts.append(v)
         buls.append(b)
-    return Contour(np.concatenate(verts), np.concatenate(buls), closed=True)
+    v, b = _drop_spikes(np.concatenate(verts), np.concatenate(buls))
+    return Contour(v, b, closed=True)
 
 
 def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="ansi",
@@ -331,8 +465,10 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
     for ei, e in enumerate(model.edges):
         if len(e.faces) == 2 and e.faces[0] != e.faces[1] and e.angle == e.angle and e.angle < smooth_angle:
             smooth[ei] = e.faces
+    sharp = _sharp_links(model, _sheet_planes(faces, thickness), smooth)
+    links = {**smooth, **sharp}
     nbrs: dict[int, list] = {}
-    for ei, (a, b) in smooth.items():
+    for ei, (a, b) in links.items():
         nbrs.setdefault(a, []).append((b, ei))
         nbrs.setdefault(b, []).append((a, ei))
 
@@ -341,6 +477,7 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
     rigid = {base: (np.eye(2), np.zeros(2))}
     order, parent = [base], {base: None}
     tree_edges = set()
+    bridges, sharp_bends = [], []
     queue = deque([base])
     while queue:
         fi = queue.popleft()
@@ -355,6 +492,9 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
             if np.linalg.norm(cu.xyz[0] - pu.xyz[0]) > np.linalg.norm(cu.xyz[0] - pu.xyz[-1]):
                 src = src[::-1]
             rigid[nb] = unroll.rigid_fit_2d(src, dst)
+            if ei in sharp:
+                rigid[nb] = _sharp_shift(faces[fi], f, pu, cu, dst, rigid[nb], maps[nb], thickness, ka,
+                                         model.edges[ei].angle, bridges, sharp_bends, ei)
             parent[nb] = fi
             tree_edges.add(ei)
             order.append(nb)
@@ -362,8 +502,8 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
     skin = set(order)
 
     closure = 0.0
-    for ei, (a, b) in smooth.items():
-        if ei in tree_edges or a not in skin:
+    for ei, (a, b) in links.items():
+        if ei in tree_edges or a not in skin or ei in sharp:
             continue
         pa = unroll.apply_rigid(maps[a](uses[a][ei].uv), *rigid[a])
         pb = unroll.apply_rigid(maps[b](uses[b][ei].uv), *rigid[b])[::-1]
@@ -379,7 +519,7 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
                 xy = unroll.apply_rigid(maps[fi](u.uv), *rigid[fi])
                 pts.append(xy)
                 e = model.edges[u.edge]
-                inside = len(e.faces) == 2 and all(x in skin for x in e.faces) and u.edge in smooth
+                inside = len(e.faces) == 2 and all(x in skin for x in e.faces) and u.edge in links
                 seam = len(e.faces) == 2 and e.faces[0] == e.faces[1]
                 if not inside and not seam:
                     boundary.append((xy, u.kind))
@@ -388,6 +528,7 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
         flat = sum(_poly_area(w) for w in wires_xy)
         report.append({"face": fi, "class": f.kind, "area_3d": f.area, "area_flat": abs(flat)})
 
+    _bridge(boundary, bridges)
     polys = [p for p, _ in boundary]
     loops, opens = chain_loops(polys)
     if opens:
@@ -425,6 +566,9 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
         bends.append(Bend(face=fi, line=to_flat(0.5 * (u0 + u1)), angle=ang, inner_radius=max(r_in, 0.0),
                           direction="up" if concave else "down", allowance=ang * rn,
                           zone=np.stack([to_flat(u0), to_flat(u1)])))
+    for sb in sharp_bends:
+        area_neutral += sb.allowance * float(np.linalg.norm(sb.line[1] - sb.line[0]))
+        bends.append(sb)
     log.debug("unfolded %d faces around base %d, %d bends, closure %.3g mm", len(order), base,
               len(bends), closure)
     return FlatPattern(outline=outline, inner=inner, bends=bends, face_xy=face_xy, skin=order, base=base,
