@@ -1062,6 +1062,7 @@ class GrblSim:
             self._limits = ({a: st[110 + i] / 60.0 for i, a in enumerate("xyz")},
                             {a: float(st[120 + i]) for i, a in enumerate("xyz")})
         rates, accs = self._limits
+        self.planner.axis_accel = accs
         vmax = axis_limited(unit, rates, 1e9)
         nominal = vmax if rapid or feed is None else min(feed / 60.0, vmax)
         accel = axis_limited(unit, accs, 1e9)

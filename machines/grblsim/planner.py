@@ -101,6 +101,8 @@ class Planner:
         self.feed_ov = 1.0
         self.rapid_ov = 1.0
         self.completed = 0
+        #: per-axis acceleration limits (mm/s², keys x, y, z) for junction speeds
+        self.axis_accel: dict = {}
 
     # ---------------------------------------------------------------- queue
     @property
@@ -134,7 +136,12 @@ class Planner:
         if cos_t < -0.999999:
             return min(a.nominal, b.nominal)
         sin_half = math.sqrt(0.5 * (1.0 - cos_t))
+        # GRBL 1.1: the acceleration along the junction direction, limited per axis
+        ju = [y - x for x, y in zip(a.unit, b.unit)]
+        nj = math.sqrt(sum(v * v for v in ju))
         acc = min(a.accel, b.accel)
+        if self.axis_accel and nj > 1e-12:
+            acc = axis_limited([v / nj for v in ju], self.axis_accel, acc)
         v = math.sqrt(acc * self.jd * sin_half / max(1.0 - sin_half, 1e-12))
         return min(v, a.nominal, b.nominal)
 
