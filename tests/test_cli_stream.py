@@ -156,3 +156,25 @@ def test_auto_resume_after_m0(tmp_path, capsys):
     cap = capsys.readouterr()
     assert "paused at line 4 (M0): resuming" in cap.err and "5/5 lines" not in cap.out
     assert "streamed 4/4 lines" in cap.out
+
+
+def test_ctrl_c_exit_130_with_log(nc, tmp_path, capsys, monkeypatch):
+    import cli.stream as cs
+
+    calls = {"n": 0}
+
+    def boom(self, done, total, status):
+        calls["n"] += 1
+        if done >= 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(cs._Progress, "__call__", boom)
+    log = tmp_path / "log.json"
+    code = main(["stream", str(nc), "--port", "grblsim://?timing=real", "--json-log", str(log)])
+    err = capsys.readouterr().err
+    assert code == 130 and "interrupted (Ctrl-C): feed hold, then soft reset" in err
+    data = json.loads(log.read_text())
+    assert data["meta"]["result"] == "Interrupted"
+    rt = [e["text"] for e in data["events"] if e.get("kind") == "realtime" and e["text"] != "0x3f"]
+    assert rt == ["0x21", "0x18"]
+    assert last_simulator().state != "Alarm"

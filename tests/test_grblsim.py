@@ -337,3 +337,13 @@ def test_real_timing_agrees_with_kernel_planner_estimate():
     t_sim = _run_real_timing(lines)
     t_est = estimate(read_gcode(lines).toolpath, buffer=15).seconds
     assert t_sim == pytest.approx(t_est, rel=0.01)
+
+
+def test_wpos_report_mask_and_offsets():
+    sim = fresh()
+    talk(sim, b"G10 L2 P1 X1 Y2 Z3\nG0 X5 Y5 Z5\n$10=2\n")
+    st = P.parse_line(talk(sim, b"?")[0])
+    assert st.mpos is None and st.wpos == (5.0, 5.0, 5.0) and st.wco == (1.0, 2.0, 3.0)
+    assert P.with_work_position(st, None).mpos == (6.0, 7.0, 8.0)
+    talk(sim, b"$10=0\n")
+    assert "Bf:" not in talk(sim, b"?")[0]
