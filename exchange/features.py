@@ -411,18 +411,34 @@ def features_from_file(path, *, up: str = "+z", chord: float = 1e-3) -> Features
         raise
 
 
-def dxf_profiles(path, *, chord: float = 1e-3) -> list:
-    """Closed profiles (contours, mm) from a DXF file, outermost first.
+def dxf_profiles(path, *, chord: float = 1e-3, gap: float = 1e-3) -> list:
+    """Closed profiles (contours, mm) from a DXF file, largest first.
+
+    Uses the kernel engineer's DXF reader (``exchange.dxf.read_contours``) when it is there
+    (arcs stay arcs); otherwise the DXF curves are flattened within ``chord`` and every curve
+    whose ends meet within ``gap`` becomes a closed polygon.
 
     Raises
     ------
     FeatureError
         When the file holds no closed profile.
     """
-    from exchange.curves import read_curves
+    contours = None
+    try:
+        from exchange.dxf import read_contours  # type: ignore[attr-defined]
+    except ImportError:
+        read_contours = None
+    if read_contours is not None:
+        contours = [c for c in read_contours(path) if c.closed]
+    else:
+        from exchange.curves import read_curves
 
-    curves = read_curves(path, chord=chord)
-    closed = [c for c in curves if isinstance(c, Contour) and c.closed and c.area > 0]
+        contours = []
+        for pts in read_curves(path, chord=chord):
+            pts = np.asarray(pts, float)
+            if len(pts) >= 4 and np.hypot(*(pts[-1, :2] - pts[0, :2])) <= gap:
+                contours.append(Contour.from_points(pts[:-1, :2]))
+    closed = [c for c in contours if c.area > 0]
     if not closed:
         raise FeatureError("no closed profile in the DXF file", path=str(path))
     closed.sort(key=lambda c: -c.area)
