@@ -147,8 +147,93 @@ def compare(a: Measure, b: Measure, *, rel: float = tolerances.CROSSCHECK_REL,
     return out
 
 
+def _import_and_measure(lib: str, path: str, fmt: str) -> Measure:
+    from exchange.read import _require_surfaces
+
+    importer = import_build123d if lib == "build123d" else import_cadquery
+    try:
+        shape = importer(path, fmt)
+    except ReadFailed:
+        raise
+    except Exception as e:  # noqa: BLE001 - library/OCP failures become one-line read errors
+        raise ReadFailed(f"{lib} import failed: {' '.join(str(e).split()) or type(e).__name__}", path=path) from e
+    _require_surfaces(shape, path, fmt=fmt)
+    return measure(shape)
+
+
+def _start_in_child(lib: str, path: str, fmt: str):
+    """Fork a process that imports and measures ``path`` with ``lib``; returns (pid, read fd).
+
+    The child shares nothing mutable with the parent afterwards, which isolates the two
+    imports completely (process-wide OCCT statics included) and lets them run on two cores.
+    cadquery is imported in the parent first, so the child does not pay for it every time.
+    """
+    import pickle
+
+    from exchange._occt import occt_session
+
+    with occt_session():
+        import cadquery  # noqa: F401 - imported once per process (restores the trace level after)
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child: never returns
+        code = 0
+        try:
+            os.close(r)
+            try:
+                payload = ("ok", _import_and_measure(lib, path, fmt).as_dict())
+            except ReadFailed as e:
+                payload = ("read_failed", str(e))
+            except BaseException as e:  # noqa: BLE001 - reported to the parent, never lost
+                payload = ("error", f"{type(e).__name__}: {e}")
+            data = pickle.dumps(payload)
+            view = memoryview(data)
+            while view:
+                n = os.write(w, view)
+                view = view[n:]
+            os.close(w)
+        except BaseException:  # noqa: BLE001
+            code = 3
+        finally:
+            os._exit(code)
+    os.close(w)
+    return pid, r
+
+
+def _stop_child(child) -> None:
+    import signal
+
+    pid, r = child
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    os.waitpid(pid, 0)
+    os.close(r)
+
+
+def _collect_child(child, path: str) -> Measure:
+    import pickle
+
+    pid, r = child
+    chunks = []
+    with os.fdopen(r, "rb") as fh:
+        while True:
+            b = fh.read(1 << 16)
+            if not b:
+                break
+            chunks.append(b)
+    _, status = os.waitpid(pid, 0)
+    if not chunks:
+        raise ReadFailed(f"the cadquery import process died (status {status})", path=path)
+    kind, value = pickle.loads(b"".join(chunks))
+    if kind == "ok":
+        return Measure(**value)
+    raise ReadFailed(value if kind == "read_failed" else f"cadquery import failed: {value}", path=path)
+
+
 def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_REL,
-               box: float = tolerances.CROSSCHECK_BOX) -> CrossCheck:
+               box: float = tolerances.CROSSCHECK_BOX, parallel: bool | None = None) -> CrossCheck:
     """Import ``path`` through build123d and through cadquery, measure both, compare.
 
     Parameters
@@ -159,6 +244,10 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
         Relative tolerance for volume and area.
     box : float, keyword-only
         Absolute tolerance for each bounding-box coordinate (mm).
+    parallel : bool, optional, keyword-only
+        Run the cadquery import in a forked child process while build123d imports in this
+        one (default: when ``os.fork`` exists, there is more than one CPU and the environment
+        variable ``CHIPLOAD_CHECK_SERIAL`` is not set). The results are identical either way.
 
     Raises
     ------
@@ -167,8 +256,7 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
     UnsupportedFormat
         Unknown extension, or STL (a mesh: no B-rep to cross-check).
     """
-    from exchange.read import _check_file, _read_text, _require_surfaces, format_of, iges_declared_unit, \
-        step_length_units
+    from exchange.read import _check_file, _read_text, format_of, iges_declared_unit, step_length_units
 
     path = str(path)
     fmt = format_of(path)
@@ -184,17 +272,18 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
         units = iges_declared_unit(_read_text(path))[0]
     else:
         units = "MM"
+    if parallel is None:
+        parallel = hasattr(os, "fork") and (os.cpu_count() or 1) > 1 and not os.environ.get("CHIPLOAD_CHECK_SERIAL")
     results = {}
-    for lib, importer in (("build123d", import_build123d), ("cadquery", import_cadquery)):
-        try:
-            shape = importer(path, fmt)
-        except ReadFailed:
-            raise
-        except Exception as e:  # noqa: BLE001 - library/OCP failures become one-line read errors
-            raise ReadFailed(f"{lib} import failed: {' '.join(str(e).split()) or type(e).__name__}",
-                             path=path) from e
-        _require_surfaces(shape, path, fmt=fmt)
-        results[lib] = measure(shape)
+    child = _start_in_child("cadquery", path, fmt) if parallel else None
+    try:
+        results["build123d"] = _import_and_measure("build123d", path, fmt)
+    except BaseException:
+        if child is not None:
+            _stop_child(child)
+        raise
+    results["cadquery"] = _collect_child(child, path) if child is not None else \
+        _import_and_measure("cadquery", path, fmt)
     diffs = compare(results["build123d"], results["cadquery"], rel=rel, box=box)
     return CrossCheck(path=path, format=fmt, units_in_file=units, results=results, disagreements=diffs)
 
