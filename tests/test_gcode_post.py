@@ -192,3 +192,12 @@ def test_empty_path_is_a_valid_program():
 
 def test_get_post_names():
     assert get_post("GRBL").name == "grbl" and get_post(" linuxcnc ").name == "linuxcnc"
+
+
+def test_arcs_always_carry_their_plane_axes():
+    # GRBL rejects G2/G3 without axis words in the plane (a full circle would otherwise lose X/Y)
+    b = ToolpathBuilder((10, 0, -1)).arc_to((10, 0, -1), (0, 0, -1), cw=False, feed=600.0)
+    lines = list(emit(b.build(), post="grbl", arc_fit=False))
+    arc = [ln for ln in lines if ln.startswith("G3")]
+    assert arc and all("X" in ln and "Y" in ln for ln in arc)
+    assert read_gcode(lines).toolpath.cut_length == pytest.approx(2 * math.pi * 10, rel=1e-9)

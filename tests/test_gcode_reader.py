@@ -214,3 +214,9 @@ def test_large_program_is_linear():
     tp = read_gcode(text).toolpath
     assert len(tp) == 20000
     np.testing.assert_allclose(tp.end, np.round(pts, 3), atol=1e-9)
+
+
+def test_arc_without_axis_words_is_a_full_circle_with_warning():
+    prog = read_gcode("G0 X10\nG3 I-10 J0 F100\n")
+    assert prog.toolpath.lengths()[-1] == pytest.approx(2 * math.pi * 10)
+    assert prog.warnings and prog.warnings[0][0] == 2

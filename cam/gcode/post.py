@@ -292,9 +292,11 @@ def emit(toolpath: Toolpath, *, post: str | Post = "grbl", units: str | Units = 
         else:
             g = "G0" if kind == Motion.RAPID else "G1"
         coords = []
+        # GRBL rejects an arc without axis words in its plane: arcs always carry both
+        in_plane = set(PLANE_AXES[int(tp.plane[i])][:2]) if kind in (Motion.ARC_CW, Motion.ARC_CCW) else set()
         for ax, L in enumerate("XYZ"):
             v = fmt.num(e[ax])
-            if v != last[L]:
+            if v != last[L] or ax in in_plane:
                 coords.append(f"{L}{v}")
                 last[L] = v
         if kind in (Motion.ARC_CW, Motion.ARC_CCW):

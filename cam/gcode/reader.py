@@ -397,6 +397,9 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
         has_axes = bool(axes)
         if nonmodal == 53.0 and has_axes:
             warnings.append((n, "G53 machine-coordinate move read as work coordinates"))
+        if not has_axes and st.motion in ("G2", "G3") and any(L in vals for L in "IJKR"):
+            warnings.append((n, "arc without axis words read as a full circle (GRBL rejects it)"))
+            has_axes = True
         if not has_axes and not (motion_word in _CANNED and ("R" in vals or "Z" in vals)):
             st = replace(st, position=pos)
             continue

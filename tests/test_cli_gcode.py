@@ -1,0 +1,92 @@
+"""`chipload gcode`: report figures against the tool path they came from, warnings, errors."""
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cam.gcode.planner import estimate
+from cam.gcode.post import emit
+from cam.toolpath import ToolpathBuilder
+from cli.main import cli, main
+from machines.profiles import load_profile
+
+
+def _program(tmp_path):
+    b = ToolpathBuilder((0, 0, 5), tool=3, spindle=10000)
+    b.rapid_to((10, 0, 5)).line_to((10, 0, -1), 120.0)
+    b.arc_to((10, 0, -1), (0, 0, -1), cw=False, feed=600.0)   # full circle R10
+    b.line_to((10, 20, -1), 600.0)
+    b.rapid_to((10, 20, 5))
+    tp = b.build()
+    p = tmp_path / "prog.nc"
+    p.write_text("\n".join(emit(tp, post="grbl", safe_z=5.0)) + "\n")
+    return p, tp
+
+
+def test_json_figures(tmp_path):
+    p, tp = _program(tmp_path)
+    r = CliRunner().invoke(cli, ["gcode", str(p), "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.output)
+    assert s["lines"] == len(p.read_text().splitlines())
+    assert s["cut_length_mm"] == pytest.approx(6 + 2 * math.pi * 10 + 20, abs=1e-3)
+    assert s["rapid_length_mm"] == pytest.approx(5 + 10 + 6, abs=1e-3)  # header Z5, XY, retract
+    np.testing.assert_allclose(s["cut_bbox_mm"], [-10, -10, -1, 10, 20, 5], atol=1e-3)
+    assert s["tools"] == [3] and s["arcs"] >= 1 and s["warnings"] == []
+    assert s["feed_range_mm_min"] == [120, 600]
+    # the estimate is the planner's on the machine profile, and well above length / feed
+    from cam.gcode.reader import read_gcode
+
+    prof = load_profile("grbl")
+    prog = read_gcode(p.read_text())
+    est = estimate(prog.toolpath, max_rate=[prof.max_rate_mm_min[a] for a in "xyz"],
+                   accel=[prof.acceleration_mm_s2[a] for a in "xyz"],
+                   junction_deviation=prof.junction_deviation_mm, arc_tolerance=prof.arc_tolerance_mm,
+                   buffer=prof.planner_blocks)
+    assert s["estimated_time_s"] == pytest.approx(est.seconds, abs=0.01)
+    assert s["estimated_time_s"] > s["naive_time_s"]
+
+
+def test_machine_profile_changes_estimate(tmp_path):
+    p, _ = _program(tmp_path)
+    a = json.loads(CliRunner().invoke(cli, ["gcode", str(p), "--json"]).output)
+    b = json.loads(CliRunner().invoke(cli, ["gcode", str(p), "--json", "--machine", "grblhal"]).output)
+    assert b["machine"] == "grblhal" and a["estimated_time_s"] != b["estimated_time_s"]
+
+
+def test_text_report_and_warnings(tmp_path):
+    p = tmp_path / "w.nc"
+    p.write_text("G21 G90\nG0 X1 A5\nG41 D1\nG1 X10 F300\nM30\n")
+    r = CliRunner().invoke(cli, ["gcode", str(p)])
+    assert r.exit_code == 0
+    assert "estimated run time" in r.output
+    assert "line 2: unsupported word A5" in r.output and "line 3:" in r.output
+
+
+@pytest.mark.parametrize("content,msg", [
+    (b"G0 X1\nG2 X5 Y0 R1 F10\n", "line 2:"),
+    (b"\xff\xfe\x00binary", "not a text file"),
+])
+def test_errors_are_one_line(tmp_path, capsys, content, msg):
+    p = tmp_path / "bad.nc"
+    p.write_bytes(content)
+    assert main(["gcode", str(p)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and msg in err and err.startswith("chipload: error:")
+
+
+def test_missing_file_and_profile(tmp_path, capsys):
+    assert main(["gcode", str(tmp_path / "nope.nc")]) == 1
+    p, _ = _program(tmp_path)
+    assert main(["gcode", str(p), "--machine", "no-such-machine"]) != 0
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("chipload: error:") == 2
+
+
+def test_empty_file(tmp_path):
+    p = tmp_path / "e.nc"
+    p.write_text("")
+    s = json.loads(CliRunner().invoke(cli, ["gcode", str(p), "--json"]).output)
+    assert s["moves"] == 0 and s["estimated_time_s"] == 0 and s["bbox_mm"] is None
