@@ -47,23 +47,14 @@ def _clean(contour: Contour, eps: float) -> Contour | None:
     v, b = contour.vertices, contour.bulges
     if len(v) == 0:
         return None
-    keep = [0]
-    for i in range(1, len(v)):
-        if np.hypot(*(v[i] - v[keep[-1]])) > eps:
-            keep.append(i)
-    kv = v[keep]
-    kb = b[keep].copy()
-    # the bulge of a kept vertex belongs to the segment that starts there; when later duplicate
-    # vertices were removed, the last duplicate's bulge describes the real segment
-    for n, i in enumerate(keep):
-        j = i
-        while j + 1 < len(v) and np.hypot(*(v[j + 1] - v[i])) <= eps:
-            j += 1
-        kb[n] = b[j]
+    # a vertex equal to its successor starts a zero-length segment: drop it, so that the bulge
+    # kept is the one of the real segment that starts at the same place
+    step = np.hypot(*(np.roll(v, -1, axis=0) - v).T) if contour.closed else \
+        np.concatenate([np.hypot(*(v[1:] - v[:-1]).T), [np.inf]])
+    keep = step > eps
+    kv, kb = v[keep], b[keep]
     closed = contour.closed
-    if closed and len(kv) > 1 and np.hypot(*(kv[-1] - kv[0])) <= eps:
-        kv, kb = kv[:-1], kb[:-1]  # the closing segment had no length
-    if closed and len(kv) == 1:
+    if closed and len(kv) < 2:
         return None
     if not closed and len(kv) < 2:
         return None
@@ -94,6 +85,8 @@ def raw_offset(contour: Contour, left: float, *, eps: float = 1e-12):
     p0, p1 : (R, 2) float64
         Start and end of each raw segment.
     bulge : (R,) float64
+    generator : (R,) int64
+        Index of the base segment each raw segment offsets (joins: the segment before them).
     """
     segs, _ = segments_of([contour])
     n = len(segs)
@@ -108,44 +101,37 @@ def raw_offset(contour: Contour, left: float, *, eps: float = 1e-12):
     # trimming removes it, but it keeps the raw offset connected)
     newr = segs.r - left * np.sign(segs.sw)
     bul = np.where(segs.arc & (newr > eps), contour.bulges[:n], 0.0)
-    out0, out1, outb = [], [], []
+    # joins between segment i and i + 1: round arcs about the shared vertex, sweeping the turn
     nj = n if contour.closed else n - 1
-    for i in range(n):
-        if np.hypot(*(q1[i] - q0[i])) > eps or bul[i] != 0:
-            out0.append(q0[i])
-            out1.append(q1[i])
-            outb.append(bul[i])
-        if i < nj:
-            k = (i + 1) % n
-            e, b = q1[i], q0[k]
-            turn = math.atan2(te[i, 0] * ts[k, 1] - te[i, 1] * ts[k, 0],
-                              te[i, 0] * ts[k, 0] + te[i, 1] * ts[k, 1])
-            if np.hypot(*(e - b)) <= eps:
-                continue
-            if abs(abs(turn) - math.pi) < 1e-12:
-                turn = -math.pi * math.copysign(1.0, left)  # a cusp: go round the outside
-            if abs(turn) < 1e-15:
-                out0.append(e)
-                out1.append(b)
-                outb.append(0.0)
-            else:
-                out0.append(e)
-                out1.append(b)
-                outb.append(math.tan(turn / 4.0))
-    if not out0:
-        z = np.zeros((0, 2))
-        return z, z, np.zeros(0)
-    return np.array(out0), np.array(out1), np.array(outb)
+    k = (np.arange(nj) + 1) % n
+    e, bb = q1[:nj], q0[k]
+    turn = np.arctan2(te[:nj, 0] * ts[k, 1] - te[:nj, 1] * ts[k, 0],
+                      te[:nj, 0] * ts[k, 0] + te[:nj, 1] * ts[k, 1])
+    cusp = np.abs(np.abs(turn) - math.pi) < 1e-12
+    turn = np.where(cusp, -math.pi * math.copysign(1.0, left), turn)  # go round the outside
+    jb = np.where(np.abs(turn) < 1e-15, 0.0, np.tan(turn / 4.0))
+    # interleave segment i, join i, segment i + 1 ...
+    a0 = np.full((n, 2, 2), np.nan)
+    a1 = np.full((n, 2, 2), np.nan)
+    ab = np.zeros((n, 2))
+    a0[:, 0], a1[:, 0], ab[:, 0] = q0, q1, bul
+    a0[:nj, 1], a1[:nj, 1], ab[:nj, 1] = e, bb, jb
+    keep = np.zeros((n, 2), dtype=bool)
+    keep[:, 0] = (np.hypot(*(q1 - q0).T) > eps) | (bul != 0)
+    keep[:nj, 1] = np.hypot(*(e - bb).T) > eps
+    gen = np.repeat(np.arange(n), 2).reshape(n, 2)
+    return a0[keep], a1[keep], ab[keep], gen[keep]
 
 
-def distance_to_contours(points, contours: Sequence[Contour], *, reach: float | None = None) -> np.ndarray:
+def distance_to_contours(points, contours: Sequence[Contour], *, reach: float | None = None,
+                         hint: np.ndarray | None = None) -> np.ndarray:
     """Exact distance (K,) from points (K, 2) to the nearest of the contours' segments (mm).
 
     ``reach``: distances beyond it come back as ``inf`` (faster). Used by the trimming and by
     tests to check the distance invariant.
     """
     segs, _ = segments_of(list(contours))
-    return distance_to_segments(np.asarray(points, float).reshape(-1, 2), segs, reach=reach)
+    return distance_to_segments(np.asarray(points, float).reshape(-1, 2), segs, reach=reach, hint=hint)
 
 
 def _point_in(contour_pts: np.ndarray, p: np.ndarray) -> bool:
@@ -181,47 +167,48 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
         return []
     p1 = np.vstack([r[1] for r in raw if len(r[0])])
     bu = np.concatenate([r[2] for r in raw if len(r[0])])
+    # generator: the base segment each raw segment came from, numbered across all base contours
+    first = np.cumsum([0] + [b.n_segments for b in base])
+    gen = np.concatenate([r[3] + first[k] for k, r in enumerate(raw) if len(r[0])])
     segs = Segments.from_bulges(p0, p1, bu)
     eps = max(1e-10 * scale, 1e-12)
     ii, jj, hits = all_intersections(segs, eps=eps)
 
-    # split lists per raw segment: fraction and the shared point (so both sides agree exactly)
+    # split points per raw segment, sorted along it; both sides of a crossing share its point
     n = len(segs)
-    fr = [[(0.0, p0[k]), (1.0, p1[k])] for k in range(n)]
-    for a, b, h in zip(ii.tolist(), jj.tolist(), hits):
-        pt = h[2:4].copy()
-        fr[a].append((float(h[0]), pt))
-        fr[b].append((float(h[1]), pt))
-    starts, ends, owner, fa, fb = [], [], [], [], []
-    for k in range(n):
-        lst = sorted(fr[k], key=lambda t: t[0])
-        prev_f, prev_p = lst[0]
-        for f, p in lst[1:]:
-            if f - prev_f <= 0.0 or np.hypot(*(p - prev_p)) <= eps:
-                continue
-            starts.append(prev_p)
-            ends.append(p)
-            owner.append(k)
-            fa.append(prev_f)
-            fb.append(f)
-            prev_f, prev_p = f, p
-        # the last slice must end on the segment's true end point
-        if starts and owner[-1] == k:
-            ends[-1] = p1[k]
-            fb[-1] = 1.0
-    if not starts:
+    own = np.concatenate([np.arange(n), np.arange(n), ii, jj])
+    frc = np.concatenate([np.zeros(n), np.ones(n), hits[:, 0], hits[:, 1]])
+    pxy = np.vstack([p0, p1, hits[:, 2:4], hits[:, 2:4]])
+    order = np.lexsort((frc, own))
+    own, frc, pxy = own[order], frc[order], pxy[order]
+    # merge split points that coincide (within eps) with their predecessor on the same segment;
+    # the segment's own end point wins
+    same = np.zeros(len(own), dtype=bool)
+    same[1:] = (own[1:] == own[:-1]) & (np.hypot(*(pxy[1:] - pxy[:-1]).T) <= eps)
+    drop = same & (frc != 1.0)
+    end_dup = np.zeros(len(own), dtype=bool)
+    end_dup[:-1] = same[1:] & (frc[1:] == 1.0) & (frc[:-1] != 0.0)
+    drop |= end_dup
+    own, frc, pxy = own[~drop], frc[~drop], pxy[~drop]
+    nxt = np.zeros(len(own), dtype=bool)
+    nxt[:-1] = (own[1:] == own[:-1]) & (frc[1:] > frc[:-1])
+    sidx = np.nonzero(nxt)[0]
+    if len(sidx) == 0:
         return []
-    starts = np.array(starts)
-    ends = np.array(ends)
-    owner = np.array(owner)
-    fa = np.array(fa)
-    fb = np.array(fb)
+    starts, ends = pxy[sidx], pxy[sidx + 1]
+    owner, fa, fb = own[sidx], frc[sidx], frc[sidx + 1]
 
-    # validity: the distance of each slice to the base must be |d| (checked at 3 interior points)
+    # validity: the distance of each slice to the base must be |d|. Between two consecutive
+    # crossings the distance cannot pass |d| (the raw offset contains every point at |d|), so the
+    # slice's midpoint decides
     ad = abs(dist)
-    probes = np.concatenate([segs.point_at(owner, fa + (fb - fa) * t) for t in (0.5, 0.25, 0.75)])
-    dmin = distance_to_contours(probes, base, reach=ad + 10 * tol + eps).reshape(3, -1)
-    ok = np.all(dmin >= ad - tol, axis=0) & np.all(dmin <= ad + tol, axis=0)
+    probes = segs.point_at(owner, 0.5 * (fa + fb))
+    dmin = distance_to_contours(probes, base, reach=ad + 10 * tol + 1e3 * eps,
+                                hint=gen[owner]).reshape(1, -1)
+    # slices inside a near-tangent loop miss |d| by very little, so line/arc geometry (exact to
+    # rounding) is classified at the point tolerance, not at the looser spline tolerance
+    ctol = min(tol, max(1e-9 * scale, 1e-12))
+    ok = np.all(dmin >= ad - ctol, axis=0) & np.all(dmin <= ad + ctol, axis=0)
     if not np.any(ok):
         return []
     starts, ends, owner, fa, fb = starts[ok], ends[ok], owner[ok], fa[ok], fb[ok]
@@ -230,31 +217,39 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     # stitch: cluster end points within a small tolerance, then walk edges node to node
     from scipy.spatial import cKDTree
 
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     pts = np.vstack([starts, ends])
     join = max(1e3 * eps, 1e-9)
-    tree = cKDTree(pts)
-    pairs = tree.query_pairs(join, output_type="ndarray")
-    parent = np.arange(len(pts))
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    for a, b in pairs:
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    node = np.array([find(x) for x in range(len(pts))])
+    pairs = cKDTree(pts).query_pairs(join, output_type="ndarray")
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(pts), len(pts)))
+    _, node = connected_components(g, directed=False)
     m = len(starts)
     ns, ne = node[:m], node[m:]
+    used = np.zeros(m, dtype=bool)
+    # a slice and its exact reverse (two walls of a slot exactly 2|d| wide, offset onto the same
+    # centre line) bound nothing: drop both so no zero-width spike is left in a boundary
+    mids = segs.point_at(owner, 0.5 * (fa + fb))
+    by_ends: dict[tuple[int, int], list[int]] = {}
+    for e in range(m):
+        by_ends.setdefault((int(ns[e]), int(ne[e])), []).append(e)
+    for (a_, b_), lst in by_ends.items():
+        if a_ >= b_:
+            continue
+        back = by_ends.get((b_, a_))
+        if not back:
+            continue
+        for e in lst:
+            for f in back:
+                if not used[f] and not used[e] and np.hypot(*(mids[e] - mids[f])) <= join:
+                    used[e] = used[f] = True
+                    break
     out_edges: dict[int, list[int]] = {}
     indeg: dict[int, int] = {}
     for e in range(m):
         out_edges.setdefault(int(ns[e]), []).append(e)
         indeg[int(ne[e])] = indeg.get(int(ne[e]), 0) + 1
-    used = np.zeros(m, dtype=bool)
 
     def walk(e0):
         chain = [e0]
@@ -282,7 +277,7 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
             continue
         chain, is_loop = walk(e0)
         if closed and not is_loop:
-            log.debug("dropping an unclosed chain of %d slices", len(chain))
+            log.debug("dropping an unclosed chain of %d slices (%s -> %s)", len(chain), owner[chain[0]], owner[chain[-1]])
             continue
         pieces.append(_assemble(chain, starts, ends, owner, fa, fb, sweeps, closed=closed and is_loop))
     return [p for p in pieces if p is not None]

@@ -207,13 +207,18 @@ def _build_grid(bb, gx0, gy0, h, nx, ny):
 
 
 def _grid_params(bb: np.ndarray, min_cell: float):
+    """Origin, cell size and cell counts of a uniform grid over the boxes ``bb``.
+
+    Cells are about twice the typical segment, at least ``min_cell``, and never more than
+    ``max(16 n, 4096)`` in all, so memory stays linear.
+    """
     gx0, gy0 = float(bb[:, 0].min()), float(bb[:, 1].min())
     w = max(float(bb[:, 2].max()) - gx0, 1e-12)
     hgt = max(float(bb[:, 3].max()) - gy0, 1e-12)
     n = len(bb)
     sizes = np.maximum(bb[:, 2] - bb[:, 0], bb[:, 3] - bb[:, 1])
-    h = max(float(np.median(sizes)) * 2.0 if n else 1.0, math.sqrt(w * hgt / max(n, 1)), min_cell,
-            max(w, hgt) / 2048.0, 1e-9)
+    h = max(float(np.median(sizes)) * 2.0 if n else 1.0, min_cell, 1e-9)
+    h = max(h, math.sqrt(w * hgt / max(16 * n, 4096)))
     nx = int(w / h) + 1
     ny = int(hgt / h) + 1
     return gx0, gy0, h, nx, ny
@@ -221,8 +226,12 @@ def _grid_params(bb: np.ndarray, min_cell: float):
 
 @njit(cache=True)
 def _min_dist_grid(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb,
-                   counts, items, gx0, gy0, h, nx, ny, skip_owner, owner, qowner):
-    """Nearest distance from each query point to the segments (``inf`` beyond ``reach``)."""
+                   counts, items, gx0, gy0, h, nx, ny, hint):
+    """Nearest distance from each query point to the segments (``inf`` beyond ``reach``).
+
+    ``hint[q]`` names a segment likely to be nearest (or -1): starting from its distance lets the
+    box test reject almost every other candidate.
+    """
     m = qx.shape[0]
     out = np.full(m, np.inf)
     for q in range(m):
@@ -232,14 +241,18 @@ def _min_dist_grid(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb,
         ix1 = min(max(int((px + reach - gx0) / h), 0), nx - 1)
         iy0 = min(max(int((py - reach - gy0) / h), 0), ny - 1)
         iy1 = min(max(int((py + reach - gy0) / h), 0), ny - 1)
-        best = np.inf
+        best = reach  # only distances within reach matter
+        hq = hint[q]
+        if hq >= 0:
+            dh = _point_seg_dist(px, py, x0[hq], y0[hq], x1[hq], y1[hq], arc[hq], cx[hq], cy[hq],
+                                 r[hq], a0[hq], sw[hq])
+            if dh < best:
+                best = dh
         for ix in range(ix0, ix1 + 1):
             for iy in range(iy0, iy1 + 1):
                 c = ix * ny + iy
                 for k in range(counts[c], counts[c + 1]):
                     i = items[k]
-                    if skip_owner and owner[i] == qowner[q]:
-                        continue
                     # box distance first: most candidates are rejected without trigonometry
                     bx = max(bb[i, 0] - px, 0.0, px - bb[i, 2])
                     by = max(bb[i, 1] - py, 0.0, py - bb[i, 3])
@@ -249,11 +262,12 @@ def _min_dist_grid(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb,
                                         r[i], a0[i], sw[i])
                     if d < best:
                         best = d
-        out[q] = best if best <= reach else np.inf
+        out[q] = best if best < reach else np.inf
     return out
 
 
-def distance_to_segments(points: np.ndarray, segs: Segments, *, reach: float | None = None) -> np.ndarray:
+def distance_to_segments(points: np.ndarray, segs: Segments, *, reach: float | None = None,
+                         hint: np.ndarray | None = None) -> np.ndarray:
     """Distance (K,) from each point (K, 2) to the nearest segment of ``segs`` (mm).
 
     Parameters
@@ -263,6 +277,8 @@ def distance_to_segments(points: np.ndarray, segs: Segments, *, reach: float | N
     reach : float, optional
         Distances above ``reach`` are reported as ``inf`` (much faster for small reaches).
         Default: unbounded.
+    hint : (K,) int64, optional
+        Index of a segment probably nearest to each point (-1: none); only speeds things up.
     """
     pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     if len(segs) == 0:
@@ -271,11 +287,13 @@ def distance_to_segments(points: np.ndarray, segs: Segments, *, reach: float | N
     if reach is None:
         allbb = np.vstack([bb[:, :2], bb[:, 2:], pts]) if len(pts) else bb[:, :2]
         reach = float(np.hypot(*(allbb.max(axis=0) - allbb.min(axis=0)))) + 1.0
-    gx0, gy0, h, nx, ny = _grid_params(bb, reach / 2.0)
+    gx0, gy0, h, nx, ny = _grid_params(bb, reach / 8.0)
     counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
-    dummy = np.zeros(1, dtype=np.int64)
+    if hint is None:
+        hint = np.full(len(pts), -1, dtype=np.int64)
+    hint = np.ascontiguousarray(hint, dtype=np.int64)
     return _min_dist_grid(pts[:, 0].copy(), pts[:, 1].copy(), float(reach), *segs.columns(), bb,
-                          counts, items, gx0, gy0, h, nx, ny, False, dummy, dummy)
+                          counts, items, gx0, gy0, h, nx, ny, hint)
 
 
 @njit(cache=True)
@@ -534,11 +552,19 @@ def self_intersections(contour: Contour, *, eps: float = 1e-9) -> np.ndarray:
     n = len(segs)
     if n == 0:
         return np.zeros((0, 2))
-    at_end_i = (hits[:, 0] <= 1e-9) | (hits[:, 0] >= 1 - 1e-9)
-    at_end_j = (hits[:, 1] <= 1e-9) | (hits[:, 1] >= 1 - 1e-9)
-    neighbours = (j == i + 1) | (contour.closed & (i == 0) & (j == n - 1))
-    keep = ~(neighbours & at_end_i & at_end_j)
-    # neighbours of a 2-segment closed contour meet at both ends
+    # neighbours meet at their shared vertex; near it, tangent neighbours (a cusp) also report a
+    # touch a little off the vertex, so hits within ``touch`` of it are the joint, not a crossing
+    p_end = np.stack([segs.x1, segs.y1], axis=1)
+    p_start = np.stack([segs.x0, segs.y0], axis=1)
+    span = max(float(np.ptp(contour.vertices, axis=0).max()), 1e-12)
+    touch = max(1e-6 * span, 10 * eps)
+    near_ij = np.hypot(*(hits[:, 2:4] - p_end[i]).T) <= touch   # end of i = start of i + 1
+    near_ji = np.hypot(*(hits[:, 2:4] - p_end[j]).T) <= touch   # end of j = start of i (wrap)
+    near_ij &= np.hypot(*(hits[:, 2:4] - p_start[j]).T) <= touch
+    near_ji &= np.hypot(*(hits[:, 2:4] - p_start[i]).T) <= touch
+    nxt = (j == i + 1) & near_ij
+    wrap = contour.closed & (i == 0) & (j == n - 1) & near_ji
+    keep = ~(nxt | wrap)
     if contour.closed and n == 2:
-        keep &= ~(at_end_i & at_end_j)
+        keep &= ~((near_ij | near_ji) & (j == 1) & (i == 0))
     return hits[keep, 2:4]
