@@ -163,8 +163,8 @@ def test_modal_words_left_out():
     for i in range(1, 6):
         b.line_to((i, 0, 0), 100.0)
     lines = list(emit(b.build(), post="grbl", arc_fit=False, comments=False))
-    moves = [ln for ln in lines if ln.startswith(("G1", "X"))]
-    assert moves == ["G1 X1 Y0 F100", "X2", "X3", "X4", "X5"]
+    moves = [ln for ln in lines if ln.startswith(("G1", "X"))][1:]  # after the move to the start
+    assert moves == ["G1 X1 F100", "X2", "X3", "X4", "X5"]
 
 
 @pytest.mark.parametrize("kw,exc,match", [

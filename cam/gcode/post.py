@@ -231,6 +231,14 @@ def emit(toolpath: Toolpath, *, post: str | Post = "grbl", units: str | Units = 
     yield out(f"G0 Z{fmt.num(safe_z)}")
     last["Z"] = fmt.num(safe_z)
     state["motion"] = "G0"
+    # the path's first move starts at tp.start: get there (over the top, then down)
+    if len(tp):
+        sx, sy, sz = (fmt.num(v) for v in tp.start)
+        yield out(f"X{sx} Y{sy}")
+        last.update(X=sx, Y=sy)
+        if sz != last["Z"]:
+            yield out(f"Z{sz}")
+            last["Z"] = sz
 
     n = len(tp)
     starts = tp.starts
