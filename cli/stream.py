@@ -24,7 +24,7 @@ Exit codes:
 grblsim:// options (simulated GRBL 1.1, e.g. grblsim://?timing=real&baud=115200):
   profile=grbl|grblhal  rx=BYTES blocks=N line=CHARS  timing=instant|real  strict=1
   baud=B latency_ms=L banner=0 homing=1   faults: error_at=N[,M..] error_code=C
-  alarm_at=N alarm_code=C drop_after=N reset_at=N hang_at=N garbage=P seed=S
+  alarm_at=N alarm_code=C drop_after=N reset_at=N hang_at=N lose_ok=N garbage=P seed=S
 """
 
 

@@ -285,6 +285,8 @@ class Streamer:
         self._thread: threading.Thread | None = None
         self._last_rx = time.monotonic()
         self._status: P.Status | None = None
+        self._status_t = 0.0
+        self._drained_since: float | None = None
         self._status_seq = 0
         self._wco = None
         self._acked: list[ProgramLine] = []
@@ -360,6 +362,7 @@ class Streamer:
             if msg.wco is not None:
                 self._wco = msg.wco
             self._status = P.with_work_position(msg, self._wco)
+            self._status_t = now
             self._status_seq += 1
             return
         if isinstance(msg, P.Alarm):
@@ -403,6 +406,35 @@ class Streamer:
         self.log.add("tx", pl.text, line=pl.line_no, kind="line")
         with self._write_lock:
             self.port.write(data)
+
+    def _check_lost_ack(self, now: float) -> None:
+        """A live controller that has run everything while lines wait for answers lost an ``ok``.
+
+        Only decidable from ``Bf:`` (buffer free space) in the status report: Idle with an
+        empty planner and an empty receive buffer, reported well after the oldest unanswered
+        line was sent, and still so for ``timeout`` seconds. Caller holds ``self._cond``.
+        """
+        st, t_st = self._status, self._status_t
+        first = self._inflight[0]
+        drained = (st is not None and st.state == "Idle" and st.buffer_bytes is not None
+                   and st.buffer_bytes >= self.limit and t_st > first.t_sent + 0.5)
+        if not drained:
+            self._drained_since = None
+            return
+        if self._drained_since is None:
+            self._drained_since = t_st
+        elif now - self._drained_since > self.timeout:
+            self._pumping = False
+            prog = self._program
+            last_sent = self._inflight[-1].pline.line_no
+            e = ResponseTimeout(
+                f"{len(self._inflight)} answer(s) lost on the line: the controller is idle with empty buffers, "
+                f"so it has processed every line sent (through line {last_sent}), but an error among the "
+                "last ones would have gone unseen", path=self.url)
+            e.preset = True
+            e.last_acked = last_sent
+            e.resume_line = prog[self._next].line_no if prog is not None and self._next < len(prog) else None
+            raise e
 
     def _check_pause(self) -> None:
         """Call ``on_pause`` once per program pause (Hold:0 that we did not cause)."""
@@ -475,6 +507,8 @@ class Streamer:
         done = len(self._acked)
         last = self._acked[-1].line_no if self._acked else 0
         resume = program[done].line_no if done < len(program) else None
+        if getattr(e, "preset", False):
+            last, resume = e.last_acked, e.resume_line
         # after an error the failing line is where to pick up (once fixed)
         if isinstance(e, ControllerError) and e.line is not None:
             resume = e.line
@@ -482,6 +516,8 @@ class Streamer:
         e.resume_line = resume
         if not isinstance(e, ControllerError) and not isinstance(e, ProgramRejected):
             extra = f"; last acknowledged line {last}" if last else "; no line was acknowledged"
+            if getattr(e, "preset", False):
+                extra = f"; last line processed {last}"
             msg = str(e) + extra
             e.args = (msg,)
         return e
@@ -543,6 +579,7 @@ class Streamer:
                     if self._next >= n and not self._inflight:
                         break
                     if self._inflight:
+                        self._check_lost_ack(now)
                         quiet = now - max(self._last_rx, self._inflight[0].t_sent)
                         if quiet > self.timeout:
                             self._pumping = False

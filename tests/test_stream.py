@@ -297,3 +297,15 @@ def test_program_pause_m0_calls_on_pause_and_resumes():
     assert err is None and res.lines_acked == len(lines)
     assert seen == [(5, "Hold:0")]                     # M1 is ignored by GRBL 1.1, M0 pauses once
     assert b"~" in spy.writes and sim.machine_pos == (3.0, 0.0, 0.0)
+
+
+def test_lost_ok_detected_from_empty_buffers():
+    res, err, log, sim, _ = run("grblsim://?lose_ok=20", short_moves(60), timeout=0.5)
+    assert isinstance(err, E.ResponseTimeout) and err.exit_code == 7
+    n_sent = len(log.sent_lines())
+    assert "1 answer(s) lost" in str(err) and f"processed every line sent (through line {n_sent})" in str(err)
+    assert err.last_acked == n_sent == 62 and err.resume_line is None   # char counting sent it all
+    assert sim.stats.gcode_lines == n_sent              # the controller really did run them all
+    # one line at a time: the stall shows at once, the rest is still to send
+    res, err, log, sim, _ = run("grblsim://?lose_ok=20", short_moves(60), timeout=0.5, protocol="send-response")
+    assert isinstance(err, E.ResponseTimeout) and err.last_acked == 20 and err.resume_line == 21

@@ -108,6 +108,7 @@ class GrblSim:
         self._out: deque[tuple[float, bytes, bool]] = deque()  # (t_ready, data, is_gcode_response)
         self._out_free = now
         self._gcode_responses_read = 0
+        self._gcode_responses = 0
         self._pending: list | None = None   # [kind, payload...] a line waiting for the planner
         self._blocked_until = -math.inf
         self.now = now
@@ -335,6 +336,10 @@ class GrblSim:
 
     def _respond(self, code: int, now: float, gcode: bool) -> None:
         self.stats.responses += 1
+        if gcode:
+            self._gcode_responses += 1
+            if self._gcode_responses == self.opt.lose_ok:
+                return                      # eaten by line noise
         self._emit("ok" if code == 0 else f"error:{code}", now, response=gcode)
 
     def status_report(self, now: float) -> str:

@@ -55,6 +55,8 @@ class SimOptions:
         The controller resets itself when line ``reset_at`` arrives (prints its banner).
     hang_at : int
         The controller freezes (no output at all) when line ``hang_at`` arrives.
+    lose_ok : int
+        The answer to the ``lose_ok``-th G-code line is lost on the way (line noise ate it).
     garbage : float
         Probability (0..1) that line noise precedes an output line.
     seed : int
@@ -82,6 +84,7 @@ class SimOptions:
     drop_after: int | None = None
     reset_at: int | None = None
     hang_at: int | None = None
+    lose_ok: int | None = None
     garbage: float = 0.0
     seed: int = 0
     latency_ms: float = 0.0
@@ -92,7 +95,7 @@ class SimOptions:
 
 
 _INT = {"rx", "blocks", "line", "error_code", "alarm_at", "alarm_code", "drop_after", "reset_at",
-        "hang_at", "seed", "baud"}
+        "hang_at", "lose_ok", "seed", "baud"}
 _FLOAT = {"garbage", "latency_ms"}
 _BOOL = {"strict", "banner", "homing"}
 _NAMES = [f.name for f in dataclasses.fields(SimOptions) if f.name != "extra"]
@@ -172,7 +175,7 @@ def _validate(o: SimOptions) -> None:
         raise SimOptionError(f"garbage={o.garbage} must be a probability in 0..1")
     if o.latency_ms < 0 or o.baud < 0:
         raise SimOptionError("latency_ms and baud must not be negative")
-    for name in ("alarm_at", "drop_after", "reset_at", "hang_at"):
+    for name in ("alarm_at", "drop_after", "reset_at", "hang_at", "lose_ok"):
         v = getattr(o, name)
         if v is not None and v < 1:
             raise SimOptionError(f"{name}={v}: lines count from 1")
