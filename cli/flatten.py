@@ -121,6 +121,17 @@ def _surface(part_shape, model, *, method, max_strain, force):
             loops = [np.concatenate([fn(u.uv)[:-1] for u in w]) for w in f.wires]
             strain = 0.0
             tri2 = val = None
+        elif f.ruled is not None:
+            # ruled face: unfold along its rulings (a generic triangulation of a developable
+            # surface is not developable), carry the trims through the strip
+            r = f.ruled
+            strip = unroll.unfold_strip(r["a"], r["b"])
+            loops = [np.concatenate([unroll.ruled_uv(strip, r["params"], r["lo"], r["hi"], u.uv,
+                                                     axis=r["axis"])[:-1] for u in w]) for w in f.wires]
+            strain = float(np.abs(strip.diag_strain).max())
+            worst = max(worst, strain)
+            tri2 = strip.points[strip.triangles]
+            val = np.repeat(np.abs(strip.diag_strain), 2)
         else:
             if tris is None:
                 tris, owner = tessellate(part_shape)

@@ -39,7 +39,7 @@ def _dxf_curves(path: str, chord: float) -> list:
 def _cad_curves(path: str, chord: float) -> list:
     from OCP.BRepAdaptor import BRepAdaptor_Curve
     from OCP.BRepTools import BRepTools_WireExplorer
-    from OCP.GCPnts import GCPnts_QuasiUniformDeflection
+    from OCP.GCPnts import GCPnts_TangentialDeflection
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_REVERSED, TopAbs_WIRE
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS
@@ -51,8 +51,8 @@ def _cad_curves(path: str, chord: float) -> list:
 
     def sample(edge):
         c = BRepAdaptor_Curve(edge)
-        q = GCPnts_QuasiUniformDeflection(c, chord, c.FirstParameter(), c.LastParameter())
-        if q.IsDone() and q.NbPoints() >= 2:
+        q = GCPnts_TangentialDeflection(c, c.FirstParameter(), c.LastParameter(), 0.05, chord, 9)
+        if q.NbPoints() >= 2:
             ts = [q.Parameter(i) for i in range(1, q.NbPoints() + 1)]
         else:
             ts = np.linspace(c.FirstParameter(), c.LastParameter(), 65)

@@ -79,6 +79,10 @@ class FaceData:
     gauss, gauss_w : (n,) float64
         Gaussian curvature (1/mm^2) at a grid of samples over the face's (u, v) bounds and the
         area element each sample stands for (mm^2); empty for planes, cylinders and cones.
+    ruled : dict or None
+        For B-spline/Bezier faces of degree 1 with two poles in one direction (ruled surfaces):
+        ``axis`` (0 if the rulings run along u, 1 along v), ``params`` (n,) samples of the other
+        parameter, ``lo``/``hi`` the ruling parameter's bounds, ``a``/``b`` (n, 3) the ruling ends.
     """
 
     index: int
@@ -95,6 +99,7 @@ class FaceData:
     wires: list = field(default_factory=list)
     gauss: np.ndarray = field(default_factory=lambda: np.zeros(0))
     gauss_w: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ruled: dict | None = None
 
 
 @dataclass
@@ -160,14 +165,14 @@ def _sample_params(curve, kind: str, first: float, last: float, chord: float) ->
         step = math.sqrt(8.0 * chord / max(r, 1e-12))
         n = max(4, int(math.ceil(abs(last - first) / min(step, math.pi / 8))))
         return np.linspace(first, last, n + 1)
-    from OCP.GCPnts import GCPnts_QuasiUniformDeflection
+    from OCP.GCPnts import GCPnts_TangentialDeflection
 
-    q = GCPnts_QuasiUniformDeflection(curve, chord, first, last)
-    if q.IsDone() and q.NbPoints() >= 2:
+    # OCCT's quasi-uniform deflection returns only the end points for some B-spline edges;
+    # tangential deflection (angle and chord) samples them properly
+    q = GCPnts_TangentialDeflection(curve, first, last, 0.05, chord, 9)
+    if q.NbPoints() >= 2:
         t = np.array([q.Parameter(i) for i in range(1, q.NbPoints() + 1)])
-        if len(t) < 9:
-            t = np.linspace(first, last, 9)
-        return t
+        return np.sort(t)
     return np.linspace(first, last, 33)
 
 
@@ -202,6 +207,32 @@ def _gauss_samples(face, surf, n: int = 12):
             du, dv = props.D1U(), props.D1V()
             w.append(du.Crossed(dv).Magnitude() * (u1 - u0) * (v1 - v0) / (n * n))
     return np.array(k, dtype=float), np.array(w, dtype=float)
+
+
+def _rulings(face, surf, kind: str, n: int = 257):
+    """Rulings of a degree-1 B-spline/Bezier direction, sampled over the face's (u, v) box."""
+    from OCP.BRepTools import BRepTools
+
+    if kind not in ("bspline", "bezier"):
+        return None
+    g = surf.BSpline() if kind == "bspline" else surf.Bezier()
+    if g.UDegree() == 1 and g.NbUPoles() == 2:
+        axis = 0
+    elif g.VDegree() == 1 and g.NbVPoles() == 2:
+        axis = 1
+    else:
+        return None
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    lo, hi = (u0, u1) if axis == 0 else (v0, v1)
+    params = np.linspace(v0, v1, n) if axis == 0 else np.linspace(u0, u1, n)
+
+    def at(r, q):
+        p = surf.Value(float(r), float(q)) if axis == 0 else surf.Value(float(q), float(r))
+        return (p.X(), p.Y(), p.Z())
+
+    a = np.array([at(lo, q) for q in params])
+    b = np.array([at(hi, q) for q in params])
+    return {"axis": axis, "params": params, "lo": float(lo), "hi": float(hi), "a": a, "b": b}
 
 
 def sheet_model(shape, *, chord: float = 1e-3, path: str = "") -> SheetModel:
@@ -266,6 +297,7 @@ def sheet_model(shape, *, chord: float = 1e-3, path: str = "") -> SheetModel:
                 fd.apex = _vec(g.Apex())
         else:
             fd.gauss, fd.gauss_w = _gauss_samples(face, surf)
+            fd.ruled = _rulings(face, surf, kind)
         outer = BRepTools.OuterWire_s(face)
         wires = []
         wexp = TopExp_Explorer(face, TopAbs_WIRE)

@@ -77,7 +77,7 @@ def test_oblique_cut_cylinder_unrolls_to_sine_with_ellipse_perimeter(tilt_deg):
     sine = math.tan(phi) * R * np.cos(xy[:, 0] / R)
     assert np.ptp(xy[:, 1] - sine) < 1e-6
     assert np.ptp(xy[:, 0]) == pytest.approx(2 * math.pi * R, rel=1e-9)
-    assert np.ptp(xy[:, 1]) == pytest.approx(2 * R * math.tan(phi), rel=1e-6)
+    assert np.ptp(xy[:, 1]) == pytest.approx(2 * R * math.tan(phi), rel=1e-4)  # samples miss the crests slightly
     # its length is the perimeter of the ellipse (semi-axes R / cos(phi) and R)
     a = R / math.cos(phi)
     perimeter = 4 * a * ellipe(math.sin(phi) ** 2)
@@ -206,3 +206,67 @@ def test_rigid_fit_recovers_rotation_and_translation():
     assert np.allclose(q2, q, atol=1e-12) and np.allclose(t2, (3.0, -2.0), atol=1e-12)
     with pytest.raises(InvalidInput):
         unroll.rigid_fit_2d(np.zeros((3, 2)), np.zeros((3, 2)))
+
+
+def _general_cone_brep(tmp_path, twist=False):
+    """A ruled B-spline face between a wavy curve and its copy scaled about an apex: a
+    general (non-circular) cone, developable though not analytic. ``twist`` instead lifts the
+    second curve and turns it about the vertical axis, which makes the rulings skew."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeWire
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_ThruSections
+    from OCP.BRepTools import BRepTools
+    from OCP.GeomAPI import GeomAPI_PointsToBSpline
+    from OCP.TColgp import TColgp_Array1OfPnt
+    from OCP.TColStd import TColStd_Array1OfReal
+    from OCP.gp import gp_Ax1, gp_Dir, gp_Pnt, gp_Trsf, gp_Vec
+
+    t = np.linspace(0, 1, 30)
+    pts = np.stack([60 * t, 8 * np.sin(2 * math.pi * t), 0 * t], 1)
+    arr, par = TColgp_Array1OfPnt(1, len(pts)), TColStd_Array1OfReal(1, len(pts))
+    for i, p in enumerate(pts):
+        arr.SetValue(i + 1, gp_Pnt(*map(float, p)))
+        par.SetValue(i + 1, float(t[i]))
+    c1 = GeomAPI_PointsToBSpline(arr, par, 3, 8).Curve()
+    tr = gp_Trsf()
+    if twist:
+        tr.SetRotation(gp_Ax1(gp_Pnt(30, 0, 0), gp_Dir(0, 0, 1)), 0.3)
+        lift = gp_Trsf()
+        lift.SetTranslation(gp_Vec(0.0, 0.0, 35.0))
+        tr = lift.Multiplied(tr)
+    else:
+        tr.SetScale(gp_Pnt(30, 40, 50), 0.5)
+    c2 = c1.Transformed(tr)
+    ts = BRepOffsetAPI_ThruSections(False, True)
+    for c in (c1, c2):
+        ts.AddWire(BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(c).Edge()).Wire())
+    ts.Build()
+    path = tmp_path / ("twisted.brep" if twist else "cone.brep")
+    BRepTools.Write_s(ts.Shape(), str(path))
+    return path
+
+
+def test_ruled_bspline_general_cone_unrolls_along_rulings(tmp_path):
+    from cli.flatten import flatten_file
+    from exchange.read import read_shape
+    from exchange.sheet import sheet_model
+
+    path = _general_cone_brep(tmp_path)
+    (f,) = sheet_model(read_shape(path).shape).faces
+    assert f.kind == "bspline" and f.ruled is not None
+    res = flatten_file(path)
+    rep = res.report
+    assert rep["mode"] == "surface" and rep["faces"][0]["class"] == "developable"
+    assert rep["max_strain"] < 1e-9
+    assert rep["area_flat"] == pytest.approx(f.area, rel=1e-4)
+    # boundary lengths survive: flat outline length = sum of the 3D edge lengths
+    l3 = sum(np.linalg.norm(np.diff(u.xyz, axis=0), axis=1).sum() for w in f.wires for u in w)
+    assert res.pieces[0].outline.length == pytest.approx(l3, rel=1e-5)
+
+
+def test_twisted_ruled_bspline_reports_strain(tmp_path):
+    from cli.flatten import flatten_file
+
+    path = _general_cone_brep(tmp_path, twist=True)
+    res = flatten_file(path, max_strain=None)
+    assert res.report["faces"][0]["class"] == "not developable"
+    assert res.report["max_strain"] > 1e-6

@@ -22,7 +22,7 @@ import numpy as np
 from cam.errors import InvalidInput
 
 __all__ = ["plane_uv", "cylinder_uv", "cone_uv", "unfold_strip", "StripUnfold", "rigid_fit_2d",
-           "apply_rigid"]
+           "apply_rigid", "ruled_uv"]
 
 
 def _uv(uv) -> np.ndarray:
@@ -187,3 +187,25 @@ def unfold_strip(a3, b3) -> StripUnfold:
         d3 = d(ai, bj)
         strain[i] = (d(a2[i], b2[i + 1]) - d3) / d3 if d3 > 0 else 0.0
     return StripUnfold(a2, b2, np.array(tris, dtype=np.int64), strain)
+
+
+def ruled_uv(strip: StripUnfold, params, lo: float, hi: float, uv, *, axis: int) -> np.ndarray:
+    """Map surface parameters of a ruled face into its unfolded strip.
+
+    The face is ``X(r, q)`` with rulings along ``r`` (``axis`` 0: r = u, q = v; 1: the other
+    way), linear in ``r`` between ``lo`` and ``hi``; ``strip`` is
+    :func:`unfold_strip` of the ruling ends sampled at ``params`` (increasing ``q``). Along each
+    sampled ruling the map is exact; between two rulings it interpolates linearly (the quad
+    between them is planar for a developable face).
+    """
+    uv = _uv(uv)
+    q = uv[:, 1] if axis == 0 else uv[:, 0]
+    r = uv[:, 0] if axis == 0 else uv[:, 1]
+    params = np.asarray(params, float)
+    k = np.interp(q, params, np.arange(len(params), dtype=float))
+    i = np.clip(np.floor(k).astype(int), 0, len(params) - 2)
+    f = (k - i)[:, None]
+    a = (1 - f) * strip.a[i] + f * strip.a[i + 1]
+    b = (1 - f) * strip.b[i] + f * strip.b[i + 1]
+    w = ((r - lo) / (hi - lo))[:, None]
+    return (1 - w) * a + w * b
