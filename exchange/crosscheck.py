@@ -58,6 +58,7 @@ class CrossCheck:
 
     @property
     def valid(self) -> bool:
+        """Both imports are valid shapes (an import that produced nothing is not)."""
         return all(m.valid for m in self.results.values())
 
     @property
@@ -274,18 +275,39 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
         units = "MM"
     if parallel is None:
         parallel = hasattr(os, "fork") and (os.cpu_count() or 1) > 1 and not os.environ.get("CHIPLOAD_CHECK_SERIAL")
-    results = {}
     child = _start_in_child("cadquery", path, fmt) if parallel else None
+    outcome: dict = {}
     try:
-        results["build123d"] = _import_and_measure("build123d", path, fmt)
-    except BaseException:
+        outcome["build123d"] = _attempt(lambda: _import_and_measure("build123d", path, fmt))
+    except BaseException:  # KeyboardInterrupt and the like: do not leave the child behind
         if child is not None:
             _stop_child(child)
         raise
-    results["cadquery"] = _collect_child(child, path) if child is not None else \
-        _import_and_measure("cadquery", path, fmt)
-    diffs = compare(results["build123d"], results["cadquery"], rel=rel, box=box)
+    outcome["cadquery"] = _attempt(lambda: _collect_child(child, path) if child is not None
+                                   else _import_and_measure("cadquery", path, fmt))
+    failed = {lib: r for lib, r in outcome.items() if isinstance(r, ReadFailed)}
+    if len(failed) == 2:
+        # Both imports failed: the file is unreadable. cadquery checks the STEP reader status,
+        # so its message names the real cause (build123d's only says it got nothing).
+        raise failed["cadquery"] if fmt == "STEP" else failed["build123d"]
+    results = {lib: (_EMPTY if isinstance(r, ReadFailed) else r) for lib, r in outcome.items()}
+    diffs = [{"field": "import", **{lib: (str(r) if isinstance(r, ReadFailed) else "ok")
+                                    for lib, r in outcome.items()}}] if failed else []
+    diffs += compare(results["build123d"], results["cadquery"], rel=rel, box=box)
     return CrossCheck(path=path, format=fmt, units_in_file=units, results=results, disagreements=diffs)
+
+
+#: the figures of an import that produced nothing (reported side by side with the other one)
+_EMPTY = Measure(solids=0, shells=0, faces=0, edges=0, vertices=0, volume_mm3=0.0, area_mm2=0.0, bbox_mm=None,
+                 valid=False, surface_types={})
+
+
+def _attempt(fn):
+    """``fn()``, or the ReadFailed it raised (so that one failed import can be reported)."""
+    try:
+        return fn()
+    except ReadFailed as e:
+        return e
 
 
 def report(cc: CrossCheck) -> dict:

@@ -132,3 +132,17 @@ def test_demo_exchange_step(tmp_path):
         f"{n}{e}" for n in ("prismatic", "freeform", "bracket") for e in (".iges", ".stl"))
     text = "\n".join(lines)
     assert text.count("build123d and cadquery agree") == 3 and "LOST" not in text
+
+
+def test_check_reports_an_import_that_produced_nothing(capfd, monkeypatch):
+    """cadquery returning an empty compound (STEP with external references) is a disagreement."""
+    import exchange.crosscheck as X
+    from exchange.read import _compound
+
+    monkeypatch.setattr(X, "import_cadquery", lambda path, fmt: _compound([]))
+    monkeypatch.setenv("CHIPLOAD_CHECK_SERIAL", "1")
+    code, rep, _ = _json(capfd, ["check", str(EXAMPLES / "prismatic.step"), "--json"])
+    assert code == 1 and rep["agree"] is False
+    first = rep["disagreements"][0]
+    assert first["field"] == "import" and first["build123d"] == "ok" and "no shape" in first["cadquery"]
+    assert rep["libraries"]["cadquery"]["faces"] == 0 and rep["libraries"]["build123d"]["faces"] == 27

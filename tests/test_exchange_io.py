@@ -271,3 +271,26 @@ def test_crosscheck_catches_a_duplicated_solid():
     assert diffs[5] == {"field": "volume_mm3", "build123d": 6.0, "cadquery": 12.0} or \
         math.isclose(diffs[5]["cadquery"], 12.0)
     assert compare(measure(box), measure(box)) == []
+
+
+def test_measure_counts_a_solid_brought_in_twice_in_volume():
+    """The same solid twice at the same place: unique counts stay 1, volume and area double."""
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+
+    from exchange.crosscheck import compare
+    from exchange.measure import measure
+    from exchange.read import _compound
+
+    box = BRepPrimAPI_MakeBox(1, 2, 3).Shape()
+    once, twice = measure(_compound([box])), measure(_compound([box, box]))
+    assert twice.solids == 1 and math.isclose(twice.volume_mm3, 12.0) and math.isclose(twice.area_mm2, 44.0)
+    assert [d["field"] for d in compare(once, twice)] == ["volume_mm3", "area_mm2"]
+
+
+def test_crosscheck_forked_and_serial_give_identical_results():
+    from exchange.crosscheck import crosscheck
+
+    path = CORPUS / "pyocc__as1_pe_203.stp"
+    a, b = crosscheck(path, parallel=True), crosscheck(path, parallel=False)
+    assert a.results == b.results and a.agree and b.agree
+    assert a.results["cadquery"].solids == 18
