@@ -310,6 +310,8 @@ class Streamer:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
+        with self._cond:
+            self._pumping = False
 
     def _reader_loop(self) -> None:
         while not self._stop.is_set():
@@ -492,9 +494,12 @@ class Streamer:
         except KeyboardInterrupt:
             self._holding = True
             self._halt(reason="interrupted")
+            self._stop_reader()
             raise self._decorate(Interrupted("interrupted (Ctrl-C): feed hold, then soft reset; "
                                              "machine position kept", path=self.url), program) from None
         except MachineError as e:
+            # let the reader finish what it has already read: those answers count
+            self._stop_reader()
             raise self._decorate(e, program) from None
         finally:
             self._stop_reader()
