@@ -1,5 +1,6 @@
 """The simulated controller on its own: bytes in, bytes out, driven by an explicit clock."""
 import math
+import random
 
 import pytest
 import serial
@@ -347,3 +348,36 @@ def test_wpos_report_mask_and_offsets():
     assert P.with_work_position(st, None).mpos == (6.0, 7.0, 8.0)
     talk(sim, b"$10=0\n")
     assert "Bf:" not in talk(sim, b"?")[0]
+
+
+def test_fast_path_matches_general_parser():
+    """Random simple and not-so-simple lines: the fast path and the general parser agree."""
+    rng = random.Random(4)
+    words = ["G0", "G1", "G00", "G01", "G2", "G91", "G90", "G20", "G21", "G55", "G10", "F300", "F0",
+             "X1.5", "Y-2", "Z.5", "X3", "X-.25", "Y7.", "M3", "S100", "G93", "G94", "R5", "I1"]
+    lines = ["G10L2P2X1Y2Z3"]
+    for _ in range(400):
+        if rng.random() < 0.5:       # the shapes the fast path takes, and near misses
+            ax = rng.sample(["X", "Y", "Z", "X"], rng.randint(1, 3))
+            lines.append(rng.choice(["", "G0", "G1", "G00", "G01", "G10", "G2"])
+                         + "".join(f"{a}{rng.uniform(-9, 9):.{rng.randint(0, 3)}f}" for a in ax)
+                         + rng.choice(["", "", "F250", "F.5", "F0"]))
+        else:
+            lines.append("".join(rng.choice(words) for _ in range(rng.randint(1, 4))))
+    a, b = fresh("strict=1"), fresh("strict=1")
+    b._fast_move = lambda text, now: False
+    hits = []
+    fast = a._fast_move
+
+    def counting(text, now):
+        took = fast(text, now)
+        hits.append(took)
+        return took
+
+    a._fast_move = counting
+    for i, ln in enumerate(lines):
+        t = float(i)
+        assert talk(a, ln.encode() + b"\n", t) == talk(b, ln.encode() + b"\n", t), ln
+    assert a.trace == b.trace and len(a.trace) > 100
+    assert 80 < sum(hits) < len(hits)                 # both paths really ran
+    assert (a.motion, a.feed, a.units, a.distance, a.wcs) == (b.motion, b.feed, b.units, b.distance, b.wcs)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import random
+import re
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -597,9 +598,46 @@ class GrblSim:
             self._respond(9, now, True)
             return
         try:
-            self._gcode(text, now, jog=False)
+            if not self._fast_move(text, now):
+                self._gcode(text, now, jog=False)
         except GrblStatus as e:
             self._respond(e.code, now, True)
+
+    def _fast_move(self, text: str, now: float) -> bool:
+        """The common ``G1X..Y..F..`` line without the general parser; False: not that simple.
+
+        Same result as :meth:`_gcode` for the lines it accepts (a test compares them);
+        anything unusual (other words, repeated letters, arcs, inverse time, check mode) is
+        left to the general parser.
+        """
+        m = _FAST_RE.fullmatch(text)
+        if m is None or self.state not in ("Idle", "Run", "Hold", "Door") or self.feed_mode != 940:
+            return False
+        g, axes, f = m.group(1), m.group(2), m.group(3)
+        motion = self.motion if g is None else (0 if g in ("G0", "G00") else 10)
+        if motion not in (0, 10):
+            return False
+        words = _AXIS_RE.findall(axes)
+        if len({w[0] for w in words}) != len(words) or not words:
+            return False
+        scale = 25.4 if self.units == 200 else 1.0
+        if motion == 10 and f is None and self.feed <= 0:
+            raise GrblStatus(22)
+        if f is not None:
+            self.feed = float(f[1:]) * scale
+        self.motion = motion
+        start = self._planned_end()
+        target = list(start)
+        w = self.wco[self.wcs]
+        for a, v in words:
+            i = "XYZ".index(a)
+            v = float(v) * scale
+            if self.distance == 910:
+                target[i] = start[i] + v
+            else:
+                target[i] = v + w[i] + self.g92[i] + (self.tlo if i == 2 else 0.0)
+        self._queue_moves(start, target, None if motion == 0 else self.feed, rapid=motion == 0, now=now, gcode=True)
+        return True
 
     def _count_gcode(self, text: str) -> int:
         self.gline += 1
@@ -1086,5 +1124,7 @@ class GrblSim:
         self._pending = ["blocks", blocks, gcode]
 
 
+_FAST_RE = re.compile(r"(G0?[01](?![\d.]))?((?:[XYZ][-+]?(?:\d+\.?\d*|\.\d+))+)(F(?:\d+\.?\d*|\.\d+))?")
+_AXIS_RE = re.compile(r"([XYZ])([-+]?(?:\d+\.?\d*|\.\d+))")
 _RT_SET = frozenset({_RT["status"], _RT["soft_reset"], _RT["feed_hold"], _RT["cycle_start"]}
                     | set(range(0x80, 0x100)))
