@@ -107,13 +107,38 @@ def test_z_changes_feeds_rapids_and_ops_split_runs():
     assert f.kind[-2] == Motion.RAPID and f.kind[-1] == Motion.LINE
 
 
-def test_helical_lines_are_left_alone():
+def test_helical_lines_become_helical_arcs():
     xy = _circle_polyline(5.0, 0.001)
     z = np.linspace(0, -3, len(xy))
     b = ToolpathBuilder((xy[0, 0], xy[0, 1], 0))
     b.lines_to(np.c_[xy[1:], z[1:]], 300.0)
     tp = b.build()
-    assert len(fit_arcs(tp, tol=TOL)) == len(tp)
+    f = fit_arcs(tp, tol=TOL)
+    assert len(f) <= 4 and np.all(f.is_arc)
+    assert f.end[-1, 2] == -3.0
+    # every original vertex lies on the fitted helix: radius and Z at its swept angle
+    r, a0, sw = f.arc_geometry()
+    st = f.starts
+    theta = np.unwrap(np.arctan2(xy[:, 1] - f.centre[0, 1], xy[:, 0] - f.centre[0, 0]))
+    theta -= theta[0]
+    edges = np.concatenate([[0.0], np.cumsum(np.abs(sw))])
+    k = np.clip(np.searchsorted(edges, np.abs(theta), side="right") - 1, 0, len(f) - 1)
+    frac = (np.abs(theta) - edges[k]) / np.abs(sw[k])
+    zpred = st[k, 2] + (f.end[k, 2] - st[k, 2]) * frac
+    assert np.abs(zpred - z).max() <= TOL
+    rr = np.hypot(xy[:, 0] - f.centre[k, 0], xy[:, 1] - f.centre[k, 1])
+    assert np.abs(rr - r[k]).max() <= TOL
+    assert f.cut_length == pytest.approx(tp.cut_length, rel=1e-4)
+
+
+def test_z_not_linear_in_angle_stays_lines():
+    xy = _circle_polyline(5.0, 0.001)
+    z = 0.5 * np.sin(np.linspace(0, 12 * np.pi, len(xy)))  # wavy: not a helix
+    b = ToolpathBuilder((xy[0, 0], xy[0, 1], z[0]))
+    b.lines_to(np.c_[xy[1:], z[1:]], 300.0)
+    tp = b.build()
+    f = fit_arcs(tp, tol=TOL)
+    assert len(f) > 0.5 * len(tp)
 
 
 def test_ten_times_fewer_lines_on_circular_profiles():

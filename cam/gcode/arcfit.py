@@ -1,7 +1,7 @@
 """Arc fitting: runs of straight feed moves in the XY plane become G2/G3 arcs within a tolerance.
 
-A run of at least ``min_segments`` consecutive G1 moves at one Z, one feed, one tool and one
-spindle speed is replaced by arcs wherever a circle passes through the run's first, middle
+A run of at least ``min_segments`` consecutive G1 moves at one feed, one tool and one spindle
+speed is replaced by arcs (helical ones when Z changes in proportion to the swept angle) wherever a circle passes through the run's first, middle
 and last points and stays within ``tol`` of every vertex and of the midpoint of every
 segment (so the arc is within ``tol`` of the polyline everywhere that matters for a
 chord-tolerance polyline). Arcs start and end exactly on original vertices, so the path
@@ -26,8 +26,8 @@ __all__ = ["fit_arcs"]
 
 
 @njit(cache=True)
-def _fits(x, y, i, j, tol, max_sweep, r_min, r_max):
-    """Circle through points i, mid, j; (ok, cx, cy, ccw)."""
+def _fits(x, y, z, i, j, tol, max_sweep, r_min, r_max):
+    """Circle through points i, mid, j with Z linear in the angle (a helix); (ok, cx, cy, ccw)."""
     m = (i + j) // 2
     ax, ay = x[i], y[i]
     bx, by = x[m], y[m]
@@ -67,11 +67,21 @@ def _fits(x, y, i, j, tol, max_sweep, r_min, r_max):
         sweep += abs(ang)
         if sweep > max_sweep + 1e-9:
             return False, 0.0, 0.0, False
+    dz = z[j] - z[i]
+    if dz != 0.0 or z[(i + j) // 2] != z[i]:
+        # helical: every vertex on the helix, Z proportional to the swept angle
+        acc = 0.0
+        for k in range(i, j - 1):
+            x0, y0 = x[k] - ux, y[k] - uy
+            x1, y1 = x[k + 1] - ux, y[k + 1] - uy
+            acc += abs(math.atan2(x0 * y1 - y0 * x1, x0 * x1 + y0 * y1))
+            if abs(z[k + 1] - (z[i] + dz * acc / sweep)) > tol:
+                return False, 0.0, 0.0, False
     return True, ux, uy, sign > 0
 
 
 @njit(cache=True)
-def _scan(x, y, run, tol, min_seg, max_sweep, r_min, r_max):
+def _scan(x, y, z, run, tol, min_seg, max_sweep, r_min, r_max):
     """Greedy arc scan over polyline points; ``run[k]`` is the run id of segment k (-1: none).
 
     Returns arrays (first_seg, last_seg, cx, cy, ccw) of the arcs found.
@@ -95,7 +105,7 @@ def _scan(x, y, run, tol, min_seg, max_sweep, r_min, r_max):
         s = i
         while s + min_seg <= e:
             # points s .. s+k: k segments
-            ok, cx, cy, ccw = _fits(x, y, s, s + min_seg, tol, max_sweep, r_min, r_max)
+            ok, cx, cy, ccw = _fits(x, y, z, s, s + min_seg, tol, max_sweep, r_min, r_max)
             if not ok:
                 s += 1
                 continue
@@ -109,7 +119,7 @@ def _scan(x, y, run, tol, min_seg, max_sweep, r_min, r_max):
                     k = e - s
                     if k <= good:
                         break
-                ok, cx, cy, ccw = _fits(x, y, s, s + k, tol, max_sweep, r_min, r_max)
+                ok, cx, cy, ccw = _fits(x, y, z, s, s + k, tol, max_sweep, r_min, r_max)
                 if ok:
                     good, bcx, bcy, bccw = k, cx, cy, ccw
                     step *= 2
@@ -122,7 +132,7 @@ def _scan(x, y, run, tol, min_seg, max_sweep, r_min, r_max):
                 lo, hi = good, bad
                 while hi - lo > 1:
                     mid = (lo + hi) // 2
-                    ok, cx, cy, ccw = _fits(x, y, s, s + mid, tol, max_sweep, r_min, r_max)
+                    ok, cx, cy, ccw = _fits(x, y, z, s, s + mid, tol, max_sweep, r_min, r_max)
                     if ok:
                         lo, bcx, bcy, bccw = mid, cx, cy, ccw
                     else:
@@ -133,8 +143,8 @@ def _scan(x, y, run, tol, min_seg, max_sweep, r_min, r_max):
             rem = e - (s + good)
             if 0 < rem < min_seg and good - (min_seg - rem) >= min_seg:
                 cut = good - (min_seg - rem)
-                ok1, c1x, c1y, c1ccw = _fits(x, y, s, s + cut, tol, max_sweep, r_min, r_max)
-                ok2, _, _, _ = _fits(x, y, s + cut, e, tol, max_sweep, r_min, r_max)
+                ok1, c1x, c1y, c1ccw = _fits(x, y, z, s, s + cut, tol, max_sweep, r_min, r_max)
+                ok2, _, _, _ = _fits(x, y, z, s + cut, e, tol, max_sweep, r_min, r_max)
                 if ok1 and ok2:
                     good, bcx, bcy, bccw = cut, c1x, c1y, c1ccw
             first[na] = s
@@ -155,7 +165,8 @@ def fit_arcs(tp: Toolpath, *, tol: float = tolerances.ARC_FIT, min_segments: int
     Parameters
     ----------
     tp : Toolpath
-        Any tool path; rapids, existing arcs and moves that change Z are kept as they are.
+        Any tool path; rapids and existing arcs are kept as they are; line runs whose Z is not
+        linear in the swept angle within ``tol`` stay lines.
     tol : float
         Largest distance between an arc and the vertices and segment midpoints it replaces (mm).
     min_segments : int
@@ -186,13 +197,11 @@ def fit_arcs(tp: Toolpath, *, tol: float = tolerances.ARC_FIT, min_segments: int
     if n < min_segments:
         return tp
     st = tp.starts
-    eligible = (tp.kind == Motion.LINE) & (np.abs(tp.end[:, 2] - st[:, 2]) <= tolerances.POINT)
-    eligible &= np.hypot(*(tp.end[:, :2] - st[:, :2]).T) > tolerances.POINT
+    eligible = (tp.kind == Motion.LINE) & (np.hypot(*(tp.end[:, :2] - st[:, :2]).T) > tolerances.POINT)
     # A new run starts where eligibility or an attribute changes; op boundaries split runs too.
     same = np.ones(n, bool)
     same[1:] = ((tp.feed[1:] == tp.feed[:-1]) & (tp.tool[1:] == tp.tool[:-1])
-                & (tp.spindle[1:] == tp.spindle[:-1]) & eligible[:-1]
-                & (np.abs(tp.end[1:, 2] - tp.end[:-1, 2]) <= tolerances.POINT))
+                & (tp.spindle[1:] == tp.spindle[:-1]) & eligible[:-1])
     same[0] = False
     for _, a, b in tp.ops:
         for k in (a, b):
@@ -203,7 +212,8 @@ def fit_arcs(tp: Toolpath, *, tol: float = tolerances.ARC_FIT, min_segments: int
     pts = np.vstack([tp.start[None, :2], tp.end[:, :2]])
     x = np.ascontiguousarray(pts[:, 0])
     y = np.ascontiguousarray(pts[:, 1])
-    first, last, cx, cy, ccw = _scan(x, y, run, float(tol), int(min_segments), float(max_sweep),
+    z = np.ascontiguousarray(np.concatenate([[tp.start[2]], tp.end[:, 2]]))
+    first, last, cx, cy, ccw = _scan(x, y, z, run, float(tol), int(min_segments), float(max_sweep),
                                      max(4.0 * tol, 1e-6), float(max_radius))
     if len(first) == 0:
         return tp

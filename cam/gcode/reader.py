@@ -326,19 +326,19 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
                     raise err(f"two motion commands G{motion_word} and {_MOTION[g]}", n)
                 motion_word = _MOTION[g]
             elif g in (20.0, 21.0):
-                st = replace(st, units=int(g))
+                st = _set(st, "units", int(g))
             elif g in (90.0, 91.0):
-                st = replace(st, distance=int(g))
+                st = _set(st, "distance", int(g))
             elif g in (90.1, 91.1):
-                st = replace(st, arc_distance=g)
+                st = _set(st, "arc_distance", g)
             elif g in (17.0, 18.0, 19.0):
-                st = replace(st, plane=int(g))
+                st = _set(st, "plane", int(g))
             elif g in _WCS:
-                st = replace(st, wcs=_WCS[g])
+                st = _set(st, "wcs", _WCS[g])
             elif g in (93.0, 94.0):
-                st = replace(st, feed_mode=int(g))
+                st = _set(st, "feed_mode", int(g))
             elif g in (98.0, 99.0):
-                st = replace(st, retract_mode=int(g))
+                st = _set(st, "retract_mode", int(g))
             elif g in (4.0, 53.0, 28.0, 30.0, 92.0, 10.0, 43.0, 28.1, 30.1, 92.1, 43.1):
                 nonmodal = g
             elif g in _IGNORED_G:
@@ -347,9 +347,9 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
                 warnings.append((n, f"unsupported G{g:g} ignored"))
         scale = MM_PER_INCH if st.units == 20 else 1.0
         if "F" in vals:
-            st = replace(st, feed=vals["F"])
+            st = _set(st, "feed", vals["F"])
         if "S" in vals:
-            st = replace(st, rpm=vals["S"])
+            st = _set(st, "rpm", vals["S"])
         if "T" in vals:
             t = int(vals["T"])
             st = replace(st, next_tool=t)
@@ -361,7 +361,7 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
                 st = replace(st, tool=st.next_tool)
                 tool_changes.append((n, st.next_tool))
             elif m in (3.0, 4.0, 5.0):
-                st = replace(st, spindle=f"M{int(m)}")
+                st = _set(st, "spindle", f"M{int(m)}")
             elif m in (7.0, 8.0):
                 st = replace(st, coolant=st.coolant | {f"M{int(m)}"})
             elif m == 9.0:
@@ -391,7 +391,7 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
         if nonmodal in (43.0, 43.1):
             pass  # tool length offset: the tool path is tip positions already
         if motion_word is not None:
-            st = replace(st, motion=motion_word)
+            st = _set(st, "motion", motion_word)
 
         axes = {L: vals[L] for L in _AXIS_LETTERS if L in vals}
         has_axes = bool(axes)
@@ -401,7 +401,6 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
             warnings.append((n, "arc without axis words read as a full circle (GRBL rejects it)"))
             has_axes = True
         if not has_axes and not (motion_word in _CANNED and ("R" in vals or "Z" in vals)):
-            st = replace(st, position=pos)
             continue
         motion = st.motion
         if motion == "G80":
@@ -428,16 +427,12 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
         if motion == "G0":
             mv.add(target, Motion.RAPID, math.nan, _NAN3, st.plane, st.tool, spindle, n)
         elif motion == "G1":
-            mv.add(target, Motion.LINE, feed_for(float(np.linalg.norm(target - pos))), _NAN3,
+            mv.add(target, Motion.LINE,
+                   feed_for(float(np.linalg.norm(target - pos)) if st.feed_mode == 93 else 0.0), _NAN3,
                    st.plane, st.tool, spindle, n)
         elif motion in ("G2", "G3"):
             centre = _arc_centre(pos, target, vals, st, scale, motion == "G2", err, n)
-            a0, a1, an = PLANE_AXES[st.plane]
-            r = math.hypot(pos[a0] - centre[a0], pos[a1] - centre[a1])
-            tmp = Toolpath.from_arrays(pos, target[None, :], [Motion.ARC_CW if motion == "G2"
-                                                               else Motion.ARC_CCW],
-                                       [1.0], centre[None, :], plane=[st.plane])
-            length = float(tmp.lengths()[0]) if r > 0 else 0.0
+            length = _arc_length(pos, target, centre, st.plane, motion == "G2") if st.feed_mode == 93 else 0.0
             mv.add(target, Motion.ARC_CW if motion == "G2" else Motion.ARC_CCW, feed_for(length),
                    tuple(centre), st.plane, st.tool, spindle, n)
         else:  # canned drilling cycle
@@ -448,13 +443,30 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
             if motion == "G82" and vals.get("P", 0.0) > 0:
                 dwells.append((len(mv.end) - 1, float(vals["P"])))
         pos = target
-        st = replace(st, position=pos)
 
     positions[len(lines)] = pos
     modal.append(st)
     tp = _build(mv)
     return GcodeProgram(lines=lines, toolpath=tp, warnings=warnings, dwells=dwells,
                         tool_changes=tool_changes, _modal=modal, _positions=positions)
+
+
+def _set(st: ModalState, name: str, value) -> ModalState:
+    """``st`` with one field changed; the same object when nothing changes (cheap per line)."""
+    return st if getattr(st, name) == value else replace(st, **{name: value})
+
+
+def _arc_length(pos, target, centre, plane, cw) -> float:
+    a0, a1, an = PLANE_AXES[plane]
+    su, sv = pos[a0] - centre[a0], pos[a1] - centre[a1]
+    eu, ev = target[a0] - centre[a0], target[a1] - centre[a1]
+    r = math.hypot(su, sv)
+    d = math.atan2(ev, eu) - math.atan2(sv, su)
+    two_pi = 2 * math.pi
+    d = -((-d) % two_pi) if cw else d % two_pi
+    if math.hypot(eu - su, ev - sv) <= 1e-9 * max(1.0, r):
+        d = two_pi
+    return math.hypot(abs(d) * r, target[an] - pos[an])
 
 
 def _arc_centre(pos, target, vals, st, scale, cw, err, n):
