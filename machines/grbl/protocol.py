@@ -241,7 +241,9 @@ class Status:
 Message = Ok | Error | Alarm | Banner | Feedback | Setting | StartupLine | Unknown | Status
 
 STATES = ("Idle", "Run", "Hold", "Jog", "Alarm", "Door", "Check", "Home", "Sleep")
-_BANNER_RE = re.compile(r"^Grbl\s+(\S+)")
+# "Grbl 1.1h ['$' for help]", "GrblHAL 1.1f ['$' or '$HELP' for help]",
+# "Grbl 3.4 [FluidNC v3.4.2 (wifi) '$' for help]"; boot noise may precede it on the line
+_BANNER_RE = re.compile(r"(?:^|[^A-Za-z])Grbl(?:HAL)?\s+(\d[\w.]*)")
 _CODE_RE = re.compile(r"^(error|ALARM):(\d+)$")
 _SETTING_RE = re.compile(r"^\$(\d+)=(.*)$")
 _STARTUP_RE = re.compile(r"^>(.*):(ok|error:\d+)$")
@@ -360,7 +362,7 @@ def parse_line(raw: str | bytes) -> Message:
     if text.startswith("[") and text.endswith("]"):
         kind, sep, rest = text[1:-1].partition(":")
         return Feedback(kind, rest) if sep else Feedback("", kind)
-    m = _BANNER_RE.match(text)
+    m = _BANNER_RE.search(text)
     if m:
         return Banner(m.group(1), text)
     m = _SETTING_RE.match(text)
