@@ -178,3 +178,23 @@ def test_ctrl_c_exit_130_with_log(nc, tmp_path, capsys, monkeypatch):
     rt = [e["text"] for e in data["events"] if e.get("kind") == "realtime" and e["text"] != "0x3f"]
     assert rt == ["0x21", "0x18"]
     assert last_simulator().state != "Alarm"
+
+
+def test_demo_step_streams_pulls_cable_and_resumes(tmp_path):
+    from cli import demo_stream
+    from cli.demo import DemoContext
+
+    out = []
+    ctx = DemoContext(out=tmp_path, examples=tmp_path, echo=out.append)
+    nc = tmp_path / "prog.nc"
+    nc.write_text("\n".join(PROGRAM) + "\n")
+    ctx.artifacts["gcode"] = nc
+    demo_stream.run(ctx)
+    text = "\n".join(out)
+    assert "check mode ($C) passed" in text and "overflows 0" in text
+    assert "exactly the remainder" in text and "NOT the remainder" not in text
+    assert (tmp_path / "stream_log.json").is_file()
+    out.clear()
+    ctx.artifacts.clear()
+    demo_stream.run(ctx)                      # no G-code from earlier steps: its own program
+    assert "fallback program" in "\n".join(out) and "exactly the remainder" in "\n".join(out)

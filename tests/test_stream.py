@@ -309,3 +309,12 @@ def test_lost_ok_detected_from_empty_buffers():
     # one line at a time: the stall shows at once, the rest is still to send
     res, err, log, sim, _ = run("grblsim://?lose_ok=20", short_moves(60), timeout=0.5, protocol="send-response")
     assert isinstance(err, E.ResponseTimeout) and err.last_acked == 20 and err.resume_line == 21
+
+
+def test_error_in_real_timing_holds_before_reset_no_alarm():
+    lines = ["G21 G90", "G1 F500"] + [f"G1 X{(i % 2) * 3} Y{i * 0.2:.1f}" for i in range(12)]
+    res, err, log, sim, spy = run("grblsim://?timing=real&error_at=6", lines)
+    assert isinstance(err, E.ControllerError) and err.line == 6
+    assert sim.state != "Alarm" and sim.stats.resets == 1   # reset after Hold:0: position kept
+    held = [e for e in log.events if e.get("kind") == "status" and "Hold:0" in e["text"]]
+    assert held and held[-1]["t"] < [e for e in log.events if e.get("text") == "0x18"][0]["t"]
