@@ -34,8 +34,11 @@ def tessellate(shape, *, linear: float = tolerances.MESH_LINEAR, angular: float 
                relative: bool = False):
     """Triangulate every face of ``shape``.
 
-    Faces that already carry a triangulation (an STL read, or an earlier call) are reused as
-    they are; otherwise the whole shape is meshed with ``BRepMesh_IncrementalMesh``.
+    The shape is meshed with ``BRepMesh_IncrementalMesh``, which reuses a face's existing
+    triangulation when it already meets the deflections and refines it otherwise; faces of a
+    mesh-only shape (read from STL) are returned as they are. The triangulation stays attached
+    to the shape (OCCT's design), so a later call with coarser deflections may return the
+    finer mesh of an earlier call.
 
     Parameters
     ----------
@@ -62,6 +65,7 @@ def tessellate(shape, *, linear: float = tolerances.MESH_LINEAR, angular: float 
     ExchangeError
         When the shape has no face that could be triangulated, or the mesh export fails.
     """
+    from OCP.BRep import BRep_Tool
     from OCP.BRepBndLib import BRepBndLib
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
     from OCP.Bnd import Bnd_Box
@@ -77,7 +81,10 @@ def tessellate(shape, *, linear: float = tolerances.MESH_LINEAR, angular: float 
     faces = _face_map(shape)
     if faces.Extent() == 0:
         raise ExchangeError("shape has no face that could be triangulated")
-    if any(_triangulation(TopoDS.Face_s(faces.FindKey(i))) is None for i in range(1, faces.Extent() + 1)):
+    # BRepMesh keeps a face's triangulation when it is already as fine as asked and remeshes
+    # it otherwise, so it runs every time; only mesh-only faces (STL: a triangulation and no
+    # surface) are left alone, there is nothing to remesh them from.
+    if any(BRep_Tool.Surface_s(TopoDS.Face_s(faces.FindKey(i))) is not None for i in range(1, faces.Extent() + 1)):
         BRepMesh_IncrementalMesh(shape, linear, relative, angular, True)
 
     # The STL writer walks the faces with TopExp_Explorer, applies each face's location and

@@ -294,3 +294,39 @@ def test_crosscheck_forked_and_serial_give_identical_results():
     a, b = crosscheck(path, parallel=True), crosscheck(path, parallel=False)
     assert a.results == b.results and a.agree and b.agree
     assert a.results["cadquery"].solids == 18
+
+
+def test_tessellate_refines_when_asked_for_a_finer_mesh():
+    """A second call with a smaller chord must not return the coarse mesh of the first one."""
+    from exchange.mesh import tessellate
+    from exchange.read import read_shape
+
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        import make_examples
+    finally:
+        sys.path.pop(0)
+    shape = read_shape(EXAMPLES / "freeform.step").shape
+    coarse, _ = tessellate(shape, linear=0.5, angular=0.5)
+    fine, _ = tessellate(shape, linear=0.002, angular=0.1)
+    assert len(fine) > 4 * len(coarse)
+    pts = fine.reshape(-1, 3)
+    # chord error: triangle centroids on the top lie within ~the chord of the design surface
+    cen = fine.mean(axis=1)
+    top = cen[(cen[:, 2] > 1) & (cen[:, 0] > 1) & (cen[:, 0] < 59) & (cen[:, 1] > 1) & (cen[:, 1] < 59)]
+    want = np.array([make_examples.freeform_height(x, y) for x, y, _ in top])
+    assert np.abs(top[:, 2] - want).max() < 0.002 + 2e-3
+    assert pts.shape[1] == 3
+
+
+def test_tessellate_stl_input_is_returned_as_is(tmp_path):
+    from exchange.mesh import tessellate
+    from exchange.read import read_shape
+    from exchange.write import write_shape
+
+    src = read_shape(EXAMPLES / "bracket.step").shape
+    stl = write_shape(src, tmp_path / "b.stl", tolerance=0.1)
+    written, _ = tessellate(src, linear=0.1)
+    back, face = tessellate(read_shape(stl).shape)
+    assert back.shape == written.shape and set(face) == {0}
+    assert np.abs(np.sort(back.reshape(-1, 3), axis=0) - np.sort(written.reshape(-1, 3), axis=0)).max() < 1e-4
