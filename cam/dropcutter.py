@@ -15,7 +15,7 @@ concave function of one variable. Each of those is solved exactly:
   parameter, i.e. ~1e-15 mm in height because the height is stationary there;
 * vertex: ``z - h(r)``.
 
-Triangles are kept in a uniform grid over XY with cells about the cutter's diameter. A
+Triangles are kept in a uniform grid over XY with cells the size of the cutter's radius. A
 triangle is registered in a cell only when its XY projection comes within the cutter radius
 of the cell. Inside a cell triangles are stored highest first, so the search for a point
 stops at the first triangle whose top lies below the best height found so far.
@@ -244,47 +244,77 @@ def _cell_of(x, y, ox, oy, cs, nx, ny):
     return iy * nx + ix
 
 
+@njit(cache=True, inline="always")
+def _bound(code, R, rc, a, cot, box, k, x, y):
+    """Upper bound of a triangle's tip height: its top less the profile at its XY box."""
+    dx = max(box[k, 1] + R - x, 0.0, x - (box[k, 2] - R))
+    dy = max(box[k, 3] + R - y, 0.0, y - (box[k, 4] - R))
+    d2 = dx * dx + dy * dy
+    if d2 > R * R:
+        return -np.inf
+    if code == 0:
+        return box[k, 0]
+    return box[k, 0] - _height(code, R, rc, a, cot, math.sqrt(d2))
+
+
 @njit(cache=True)
-def _drop_one(code, R, rc, a, cot, H, T, start, items, ox, oy, cs, nx, ny, x, y, floor):
+def _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, x, y, floor):
     c = _cell_of(x, y, ox, oy, cs, nx, ny)
     best = floor
     if c < 0:
         return best
     for k in range(start[c], start[c + 1]):
-        j = items[k]
-        if T[j, _ZMAX] <= best:
+        if box[k, 0] <= best:
             break  # highest first: nothing further down can beat it
-        if x < T[j, _XMIN] - R or x > T[j, _XMAX] + R or y < T[j, _YMIN] - R or y > T[j, _YMAX] + R:
+        if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
             continue
-        zt = _triangle(code, R, rc, a, cot, H, T, j, x, y)
+        if _bound(code, R, rc, a, cot, box, k, x, y) <= best:
+            continue
+        zt = _triangle(code, R, rc, a, cot, H, T, items[k], x, y)
         if zt > best:
             best = zt
     return best
 
 
 @njit(cache=True, parallel=True)
-def _drop_many(code, R, rc, a, cot, H, T, start, items, ox, oy, cs, nx, ny, xy, floor):
+def _drop_many(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, xy, floor):
     n = xy.shape[0]
     out = np.empty(n)
     for i in prange(n):
-        out[i] = _drop_one(code, R, rc, a, cot, H, T, start, items, ox, oy, cs, nx, ny,
+        out[i] = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
                            xy[i, 0], xy[i, 1], floor)
     return out
 
 
 @njit(cache=True)
-def _touches(code, R, rc, a, cot, H, T, start, items, ox, oy, cs, nx, ny, x, y, z):
+def _drop_serial(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, xy, floor):
+    n = xy.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                           xy[i, 0], xy[i, 1], floor)
+    return out
+
+
+#: below this many points a parallel region costs more than it saves (thread wake-up on
+#: a loaded machine is ~10 ms)
+PARALLEL_MIN = 4096
+
+
+@njit(cache=True)
+def _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, x, y, z):
     """Does the cutter with its tip at (x, y, z) touch or cut the mesh (drop height >= z)?"""
     c = _cell_of(x, y, ox, oy, cs, nx, ny)
     if c < 0:
         return False
     for k in range(start[c], start[c + 1]):
-        j = items[k]
-        if T[j, _ZMAX] < z:
+        if box[k, 0] < z:
             return False
-        if x < T[j, _XMIN] - R or x > T[j, _XMAX] + R or y < T[j, _YMIN] - R or y > T[j, _YMAX] + R:
+        if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
             continue
-        if _triangle(code, R, rc, a, cot, H, T, j, x, y) >= z:
+        if _bound(code, R, rc, a, cot, box, k, x, y) < z:
+            continue
+        if _triangle(code, R, rc, a, cot, H, T, items[k], x, y) >= z:
             return True
     return False
 
@@ -353,7 +383,16 @@ def _build_grid(T, R, ox, oy, cs, nx, ny):
     # triangles arrive highest first, so every cell's list ends up sorted highest first
     for j in range(m):
         _visit(T, j, R, ox, oy, cs, nx, ny, reach, counts, items, fill, 1)
-    return start, items
+    # each entry's top and reach box stored beside it: the scan reads memory in order
+    box = np.empty((items.shape[0], 5))
+    for k in range(items.shape[0]):
+        j = items[k]
+        box[k, 0] = T[j, _ZMAX]
+        box[k, 1] = T[j, _XMIN] - R
+        box[k, 2] = T[j, _XMAX] + R
+        box[k, 3] = T[j, _YMIN] - R
+        box[k, 4] = T[j, _YMAX] + R
+    return start, items, box
 
 
 # ----------------------------------------------------------------------------- Python API
@@ -396,7 +435,7 @@ class MeshIndex:
         Triangle vertices (mm). Orientation does not matter.
     cutter : Cutter
     cell : float, optional
-        Grid cell size (mm); defaults to the cutter diameter, enlarged so that the grid has
+        Grid cell size (mm); defaults to the cutter radius, enlarged so that the grid has
         at most ~4 million cells.
 
     Raises
@@ -428,7 +467,7 @@ class MeshIndex:
             lo = np.zeros(2)
             hi = np.ones(2)
             self.zmin = self.zmax = 0.0
-        cs = float(cell) if cell else 2.0 * self.R
+        cs = float(cell) if cell else self.R
         span = np.maximum(hi - lo, 1e-9)
         while (span[0] / cs + 1) * (span[1] / cs + 1) > 4e6:
             cs *= 1.5
@@ -436,20 +475,22 @@ class MeshIndex:
         self.ox, self.oy = float(lo[0]), float(lo[1])
         self.nx = int(span[0] // cs) + 1
         self.ny = int(span[1] // cs) + 1
-        self.start, self.items = _build_grid(self.T, self.R, self.ox, self.oy, cs, self.nx, self.ny)
+        self.start, self.items, self.box = _build_grid(self.T, self.R, self.ox, self.oy, cs,
+                                                       self.nx, self.ny)
         self.bbox = np.array([lo[0] + self.R, lo[1] + self.R, self.zmin,
                               hi[0] - self.R, hi[1] - self.R, self.zmax])
 
     def _args(self):
         return (self.code, self.R, self.rc, self.a, self.cot, self.H, self.T, self.start,
-                self.items, self.ox, self.oy, self.cell, self.nx, self.ny)
+                self.items, self.box, self.ox, self.oy, self.cell, self.nx, self.ny)
 
     def drop(self, xy, *, floor: float = -np.inf) -> np.ndarray:
         """Tip heights (N,) at the points ``xy`` ((N, 2) mm); ``floor`` where nothing is below."""
         xy = _check_xy(xy)
         if len(xy) == 0:
             return np.zeros(0)
-        return _drop_many(*self._args(), xy, float(floor))
+        kernel = _drop_many if len(xy) >= PARALLEL_MIN else _drop_serial
+        return kernel(*self._args(), xy, float(floor))
 
     def touches(self, x: float, y: float, z: float) -> bool:
         """True when the cutter with its tip at (x, y, z) touches or cuts the mesh."""

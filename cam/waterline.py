@@ -23,25 +23,31 @@ from numba import njit, prange
 
 from cam import tolerances
 from cam.cutters import Cutter
-from cam.dropcutter import MeshIndex, _touches
+from cam.dropcutter import PARALLEL_MIN, MeshIndex, _touches
 from cam.errors import InvalidInput
 
 __all__ = ["waterline"]
 
 
 @njit(cache=True, parallel=True)
-def _nodes(args_T, code, R, rc, a, cot, H, start, items, ox, oy, cs, nx, ny,
+def _nodes(args_T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
            gx0, gy0, step, mx, my, z):
     B = np.zeros((mx, my), dtype=np.bool_)
     for i in prange(mx):
         for j in range(my):
-            B[i, j] = _touches(code, R, rc, a, cot, H, args_T, start, items, ox, oy, cs, nx, ny,
+            B[i, j] = _touches(code, R, rc, a, cot, H, args_T, start, items, box, ox, oy, cs, nx, ny,
                                gx0 + i * step, gy0 + j * step, z)
     return B
 
 
-@njit(cache=True, parallel=True)
-def _crossings(T, code, R, rc, a, cot, H, start, items, ox, oy, cs, nx, ny,
+def _crossings(T, *args):
+    """Exact crossing point along each grid edge whose two nodes disagree."""
+    n = args[-5].shape[0]  # ei
+    kernel = _crossings_par if n * 8 >= PARALLEL_MIN else _crossings_ser
+    return kernel(T, *args)
+
+
+def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
                gx0, gy0, step, B, ei, ej, edir, z, iters):
     """Exact crossing point along each grid edge whose two nodes disagree."""
     n = ei.shape[0]
@@ -58,7 +64,7 @@ def _crossings(T, code, R, rc, a, cot, H, start, items, ox, oy, cs, nx, ny,
         hi = 1.0
         for _ in range(iters):
             mid = 0.5 * (lo + hi)
-            t = _touches(code, R, rc, a, cot, H, T, start, items, ox, oy, cs, nx, ny,
+            t = _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
                          x0 + mid * dx, y0 + mid * dy, z)
             if t == in0:
                 lo = mid
@@ -69,6 +75,10 @@ def _crossings(T, code, R, rc, a, cot, H, start, items, ox, oy, cs, nx, ny,
         P[k, 0] = x0 + f * dx
         P[k, 1] = y0 + f * dy
     return P
+
+
+_crossings_par = njit(cache=True, parallel=True)(_crossings_kernel)
+_crossings_ser = njit(cache=True)(_crossings_kernel)
 
 
 @njit(cache=True)
@@ -199,7 +209,7 @@ def waterline(triangles, cutter: Cutter, z: float, *, sampling: float = 0.5) -> 
     if mx * my > 50_000_000:
         raise InvalidInput(f"waterline sampling {step:g} mm gives a {mx}x{my} grid; use a coarser one")
     zq = z - tolerances.POINT
-    base = (idx.code, idx.R, idx.rc, idx.a, idx.cot, idx.H, idx.start, idx.items,
+    base = (idx.code, idx.R, idx.rc, idx.a, idx.cot, idx.H, idx.start, idx.items, idx.box,
             idx.ox, idx.oy, idx.cell, idx.nx, idx.ny)
     B = _nodes(idx.T, *base, gx0, gy0, step, mx, my, zq)
     if not B.any():
