@@ -1,0 +1,147 @@
+"""Scallop heights from two circles, and the cusp actually left by scallop finishing."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cam.cutters import Ball
+from cam.errors import InvalidInput
+from cam.finishing import finish
+from cam.scallop import cusp_height, stepover_for_cusp
+from meshes import grid_mesh
+
+
+def circle_intersections(c1, c2, r):
+    """Both intersection points of two circles of equal radius r (plain vector algebra)."""
+    c1, c2 = np.asarray(c1, float), np.asarray(c2, float)
+    d = np.linalg.norm(c2 - c1)
+    mid = 0.5 * (c1 + c2)
+    h = math.sqrt(r * r - 0.25 * d * d)
+    n = np.array([-(c2 - c1)[1], (c2 - c1)[0]]) / d
+    return mid + h * n, mid - h * n
+
+
+def cusp_by_circles(R, s, k):
+    """Cusp height measured along the normal, from the two ball circles themselves."""
+    if k == 0:
+        # surface y = 0, balls above it touching it at x = 0 and x = s
+        p, q = circle_intersections((0.0, R), (s, R), R)
+        return min(p[1], q[1])
+    rho = 1.0 / abs(k)
+    phi = s / rho  # contact points s apart along the surface circle of radius rho about O
+    c = rho + R if k > 0 else rho - R
+    c1 = c * np.array([math.sin(-phi / 2), math.cos(-phi / 2)])
+    c2 = c * np.array([math.sin(phi / 2), math.cos(phi / 2)])
+    p, q = circle_intersections(c1, c2, R)
+    dp, dq = np.linalg.norm(p), np.linalg.norm(q)
+    if k > 0:  # material inside the circle rho: the cusp is the intersection nearer O
+        return min(dp, dq) - rho
+    return rho - max(dp, dq)  # material outside: the cusp is the one farther from O
+
+
+CASES = [(R, s, k) for R in (0.5, 3.0, 6.35) for s in (0.01, 0.3, 1.0, 1.9 * 0.5)
+         for k in (0.0, 1 / 50.0, 1 / 8.0, -1 / 50.0, -1 / 9.0)]
+
+
+@pytest.mark.parametrize("R,s,k", CASES)
+def test_cusp_matches_two_circles(R, s, k):
+    s = min(s, 1.8 * R)
+    assert cusp_height(R, s, curvature=k) == pytest.approx(cusp_by_circles(R, s, k), abs=1e-9)
+
+
+@pytest.mark.parametrize("R,s,k", CASES)
+def test_stepover_inverts_cusp(R, s, k):
+    s = min(s, 1.8 * R)
+    h = cusp_height(R, s, curvature=k)
+    if h < 1e-12:  # below double precision's resolution of the inverse
+        return
+    assert stepover_for_cusp(R, h, curvature=k) == pytest.approx(s, abs=1e-9, rel=1e-6)
+
+
+def test_flat_formula_and_ordering():
+    R, s = 3.0, 1.2
+    assert cusp_height(R, s) == pytest.approx(R - math.sqrt(R * R - s * s / 4), abs=1e-15)
+    # a convex surface holds a taller cusp than a flat one, a concave one a lower cusp
+    assert cusp_height(R, s, curvature=0.1) > cusp_height(R, s) > cusp_height(R, s, curvature=-0.1)
+    # the curved formulas tend to the flat one
+    assert cusp_height(R, s, curvature=1e-7) == pytest.approx(cusp_height(R, s), abs=1e-7)
+    assert cusp_height(R, s, curvature=-1e-7) == pytest.approx(cusp_height(R, s), abs=1e-7)
+    assert cusp_height(R, 0.0) == 0.0
+
+
+@pytest.mark.parametrize("call,msg", [
+    (lambda: cusp_height(0, 1), "radius"),
+    (lambda: cusp_height(3, -1), "non-negative"),
+    (lambda: cusp_height(3, 7), "exceeds"),
+    (lambda: cusp_height(3, 1, curvature=-0.5), "concave radius"),
+    (lambda: stepover_for_cusp(3, 0), "positive"),
+    (lambda: stepover_for_cusp(3, 3.5), "below the ball radius"),
+    (lambda: stepover_for_cusp(3, 0.1, curvature=-1.0), "concave radius"),
+    (lambda: stepover_for_cusp(float("nan"), 0.1), "radius"),
+])
+def test_bad_input(call, msg):
+    with pytest.raises(InvalidInput, match=msg):
+        call()
+
+
+# ----------------------------------------------------------------------------- simulated finish
+def _height_map(tp, R, X, Y, *, step=0.02):
+    """Material height left on the grid (X, Y) by a ball of radius R following the cutting moves.
+
+    Every cutting move is resampled every ``step`` mm; only positions within R of the grid count.
+    """
+    lin = tp.linearize()
+    cut = ~lin.is_rapid
+    a, b = lin.starts[cut], lin.end[cut]
+    n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step)).astype(int)
+    owner = np.repeat(np.arange(len(a)), n)
+    f = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+    P = a[owner] + f[:, None] * (b - a)[owner]
+    P = np.vstack([P, b[-1:]])
+    near = ((P[:, 0] > X.min() - R) & (P[:, 0] < X.max() + R) &
+            (P[:, 1] > Y.min() - R) & (P[:, 1] < Y.max() + R))
+    P = P[near]
+    g = np.column_stack([X.ravel(), Y.ravel()])
+    Z = np.full(len(g), np.inf)
+    for chunk in np.array_split(P, max(1, len(P) // 2000)):
+        d2 = (g[:, None, 0] - chunk[None, :, 0]) ** 2 + (g[:, None, 1] - chunk[None, :, 1]) ** 2
+        zz = np.where(d2 < R * R, chunk[None, :, 2] + R - np.sqrt(np.maximum(R * R - d2, 0)), np.inf)
+        Z = np.minimum(Z, zz.min(axis=1))
+    return Z.reshape(X.shape)
+
+
+@pytest.mark.parametrize("target", [0.005, 0.02])
+def test_measured_cusp_below_target_on_a_cylinder(target):
+    """Scallop-finish a convex cylinder (axis along X) and measure the cusp along its normal."""
+    rho, R = 20.0, 3.0
+    th = np.linspace(-0.6, 0.6, 61)
+    x = np.linspace(-10, 10, 3)
+    TH, XX = np.meshgrid(th, x)
+    tris = grid_mesh(XX, rho * np.sin(TH), rho * np.cos(TH) - rho)
+    tp = finish("scallop", tris, Ball(2 * R), scallop=target, angle=0.0, tolerance=0.001)
+    assert len(tp) > 0
+    # a window in the middle, away from the first and last pass
+    X, Y = np.meshgrid(np.array([-1.3, 0.0, 0.9]), np.linspace(-6, 6, 601))
+    Z = _height_map(tp, R, X, Y)
+    # distance of the machined surface from the cylinder, along the normal
+    dev = np.hypot(Y, Z + rho) - rho
+    # the mesh's chords lie inside the cylinder by at most this much
+    sag = rho * (1 - math.cos(0.01))
+    assert np.isfinite(Z).all()
+    assert dev.max() <= target + 1e-4
+    assert dev.max() >= 0.5 * target - sag  # and the spacing is not needlessly tight
+
+
+def test_measured_cusp_on_a_plane_with_slope():
+    R, target = 3.0, 0.01
+    x = np.linspace(-10, 10, 3)
+    X0, Y0 = np.meshgrid(x, x)
+    tris = grid_mesh(X0, Y0, 0.5 * Y0)  # 26.6 degree slope across the passes
+    tp = finish("scallop", tris, Ball(2 * R), scallop=target, angle=0.0, tolerance=0.001)
+    X, Y = np.meshgrid(np.array([-1.3, 0.0, 0.9]), np.linspace(-4, 4, 801))
+    Z = _height_map(tp, R, X, Y)
+    dev = (Z - 0.5 * Y) / math.sqrt(1.25)  # normal distance to the plane
+    assert dev.max() <= target + 1e-6
+    assert dev.max() >= 0.8 * target
