@@ -11,8 +11,8 @@ TOOLS = [{"number": 1, "cutter": "flat:6", "feed": 900}]
 
 def test_bundled_job_parses():
     j = load_job(EXAMPLES / "prismatic_job.toml")
-    assert [o.op for o in j.operations] == ["face", "pocket", "helix", "profile", "drill"]
-    assert j.tools[1].cutter.spec() == "flat:6" and j.post == "grbl" and j.safe_z == 31
+    assert [o.op for o in j.operations] == ["face", "pocket", "helix", "profile", "helix"]
+    assert j.tools[1].cutter.spec() == "flat:4" and j.post == "grbl" and j.safe_z == 31
 
 
 @pytest.mark.parametrize("data,match", [
@@ -47,7 +47,7 @@ def feats():
 def test_run_bundled_job(feats):
     tp, info = run_job(load_job(EXAMPLES / "prismatic_job.toml"), feats)
     names = [o["name"] for o in info["operations"]]
-    assert names == ["face 1", "pocket 2", "helix 3", "profile 4", "drill 5"]
+    assert names == ["face 1", "pocket 2", "helix 3", "profile 4", "helix 5"]
     assert [o["features"] for o in info["operations"]] == [1, 1, 1, 1, 4]
     np.testing.assert_allclose(info["stock"], [-3, -3, 0, 83, 63, 26])
     # every rapid that moves in XY happens at the safe height or inside a hole/pocket op cycle

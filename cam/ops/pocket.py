@@ -189,6 +189,7 @@ def pocket(region, cutter: Cutter, *, top_z: float, final_z: float, stepover: fl
     wall_ring = rings[0][1]
     region_test = RegionTest(wall_ring)
     finish = offset_many(region, -r) if finish_allowance > 0 else []
+    finish_test = RegionTest(finish) if finish else region_test
     tan_a = math.tan(math.radians(ramp_angle))
     b = feeds.builder()
     b.begin_op(name)
@@ -205,10 +206,11 @@ def pocket(region, cutter: Cutter, *, top_z: float, final_z: float, stepover: fl
             loops = [[orient(c) for c in wall_ring]]
         state = {"down": False}
 
-        def go_to(p2, enter_loop=None, enter_segment=None):
+        def go_to(p2, enter_loop=None, enter_segment=None, finishing=False):
             """Move to p2 at depth z: stay down if allowed, else retract and enter."""
             cur = b.position
-            if state["down"] and abs(cur[2] - z) < 1e-9 and region_test.segment_inside(cur[:2], p2, r / 8) \
+            inside = finish_test if finishing else region_test
+            if state["down"] and abs(cur[2] - z) < 1e-9 and inside.segment_inside(cur[:2], p2, r / 8) \
                     and cleared.link_ok(cur[:2], p2):
                 b.line_to((p2[0], p2[1], z), feeds.feed)
                 cleared.add(np.array([cur[:2], p2]))
@@ -216,10 +218,15 @@ def pocket(region, cutter: Cutter, *, top_z: float, final_z: float, stepover: fl
             if state["down"]:
                 b.rapid_to((cur[0], cur[1], feeds.safe_z))
             b.rapid_to((p2[0], p2[1], feeds.safe_z))
+            # levels above are cleared, except the finishing allowance on the walls: a finishing
+            # lap starts from above the material and ramps all the way down
             z_from = z_above + feeds.clearance if li == 0 else z_above + min(feeds.clearance, 0.5)
+            if finishing:
+                z_from = top_z + feeds.clearance
             b.rapid_to((p2[0], p2[1], z_from))
             _enter(b, p2, z_from, z, loop=enter_loop, segment=enter_segment, entry=entry,
-                   region_test=region_test, walls=wall_ring, r=r, tan_a=tan_a, feeds=feeds,
+                   region_test=finish_test if finishing else region_test,
+                   walls=finish if finishing else wall_ring, r=r, tan_a=tan_a, feeds=feeds,
                    cleared=cleared)
             state["down"] = True
 
@@ -228,7 +235,7 @@ def pocket(region, cutter: Cutter, *, top_z: float, final_z: float, stepover: fl
             p0 = w.point(0.0)
             if op:
                 b.begin_op(f"{name} link")
-            go_to(p0, enter_loop=loop)
+            go_to(p0, enter_loop=loop, finishing=bool(op))
             if op:
                 b.begin_op(op)
             w.walk(b, 0.0, w.length, z, z, feeds.feed)
