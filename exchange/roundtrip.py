@@ -103,8 +103,22 @@ def verify(src_shape, out_path: str | os.PathLike, *, chord: float | None = None
     """
     from exchange.read import read_shape
 
+    from exchange.mesh import tessellate
+    from exchange.write import is_mesh_only
+
     src = measure(src_shape)
     ext = str(out_path).lower()
+    if is_mesh_only(src_shape):
+        # mesh in, mesh out: the same triangles must come back (float32 STL coordinates aside)
+        a = mesh_figures(tessellate(src_shape)[0])
+        b = mesh_figures(mesh_of_file(out_path))
+        size = max(hi - lo for lo, hi in zip(a.bbox_mm[:3], a.bbox_mm[3:]))
+        src = Measure(solids=0, shells=0, faces=src.faces, edges=0, vertices=0, volume_mm3=a.volume_mm3,
+                      area_mm2=a.area_mm2, bbox_mm=a.bbox_mm, valid=True, surface_types={})
+        rows = compare_brep(src, Measure(solids=0, shells=0, faces=src.faces, edges=0, vertices=0,
+                                         volume_mm3=b.volume_mm3, area_mm2=b.area_mm2, bbox_mm=b.bbox_mm,
+                                         valid=True, surface_types={}), rel=1e-6, box=1e-7 * size + 1e-6)
+        return [r for r in rows if r["quantity"] not in ("solids", "faces")], src
     if ext.endswith((".stl", ".3mf")):
         chord = chord or tolerances.MESH_LINEAR
         figs = mesh_figures(mesh_of_file(out_path))

@@ -25,6 +25,20 @@ UNITS = {"MM": ("MM", "MM"), "INCH": ("INCH", "IN")}
 MESH_FORMATS = ("STL", "3MF")
 
 
+def is_mesh_only(shape) -> bool:
+    """True when ``shape`` has faces and none of them has a geometric surface (an STL read)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+
+    faces = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, TopAbs_FACE, faces)
+    return faces.Extent() > 0 and all(BRep_Tool.Surface_s(TopoDS.Face_s(faces.FindKey(i))) is None
+                                      for i in range(1, faces.Extent() + 1))
+
+
 def write_format_of(path: str | os.PathLike) -> str:
     """The output format for a path's extension; raises UnsupportedFormat for others."""
     ext = Path(path).suffix.lower()
@@ -215,6 +229,9 @@ def write_shape(shape, path: str | os.PathLike, *, unit: str = "MM", tolerance: 
         raise ExchangeError(f"tolerance must be positive, got {tolerance}")
     if shape is None or shape.IsNull():
         raise WriteFailed("nothing to write: the shape is empty", path=str(path))
+    if fmt not in MESH_FORMATS and is_mesh_only(shape):
+        raise WriteFailed(f"the shape is a mesh (no B-rep surfaces): it cannot be written as {fmt}; "
+                          "write .stl or .3mf", path=str(path))
     try:
         with atomic_path(path) as tmp, occt_session():
             if fmt == "STEP":

@@ -146,3 +146,24 @@ def test_check_reports_an_import_that_produced_nothing(capfd, monkeypatch):
     first = rep["disagreements"][0]
     assert first["field"] == "import" and first["build123d"] == "ok" and "no shape" in first["cadquery"]
     assert rep["libraries"]["cadquery"]["faces"] == 0 and rep["libraries"]["build123d"]["faces"] == 27
+
+
+@pytest.mark.parametrize("ext,code", [(".3mf", 0), (".stl", 0), (".step", 1), (".iges", 1), (".brep", 1)])
+def test_convert_from_a_mesh(ext, code, tmp_path, capfd):
+    """STL in: mesh outputs keep the same triangles; B-rep outputs are refused, nothing written."""
+    stl = tmp_path / "in.stl"
+    assert main(["convert", str(EXAMPLES / "prismatic.step"), str(stl), "--tolerance", "0.1"]) == 0
+    out = tmp_path / f"out{ext}"
+    assert main(["convert", str(stl), str(out)]) == code
+    cap = capfd.readouterr()
+    if code:
+        assert "is a mesh" in cap.err and not out.exists()
+    else:
+        assert "round trip: ok" in cap.out and out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted({"in.stl"} | ({out.name} if not code else set()))
+
+
+def test_convert_into_a_missing_folder(tmp_path, capfd):
+    code = main(["convert", str(EXAMPLES / "bracket.step"), str(tmp_path / "no" / "x.step")])
+    cap = capfd.readouterr()
+    assert code == 1 and "cannot write" in cap.err and len(cap.err.strip().splitlines()) == 1
