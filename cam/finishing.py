@@ -6,8 +6,8 @@ move gouges the mesh; between two CL points the path is straight and refined unt
 chord error against the CL surface is below ``tolerance``.
 
 * ``raster``: parallel passes at ``angle`` degrees, ``zigzag`` or ``oneway``, adaptive
-  sampling along each pass (a segment is halved while its midpoint's drop height deviates
-  from the chord by more than the tolerance, as OpenCAMLib's adaptive path drop-cutter),
+  sampling along each pass (a segment is halved while its midpoint's CL point lies farther
+  than the tolerance from the chord, as OpenCAMLib's adaptive path drop-cutter does),
   then collinear points are filtered out (within a quarter of the tolerance).
 * ``waterline``: closed z-level loops every ``stepdown`` mm from the top of the mesh down.
 * ``steep-shallow``: waterline loops where the surface is steeper than ``steep_angle``
@@ -169,7 +169,7 @@ class _Pass:
         self.poly = poly
         # base step: a fraction of the cutter so small features are seen before refinement
         self.base = max(min(0.25 * idx.R, 1.0), 4.0 * tol)
-        self.min_step = max(tol, 1e-3)
+        self.min_step = max(0.1 * tol, 1e-4)
 
     def sample(self, p0, p1):
         """CL polylines (list of (K, 3)) along p0 -> p1 (XY), inside the boundary."""
@@ -186,12 +186,24 @@ class _Pass:
             cand = ok & (gap > 2.0 * min_dt)
             if not cand.any():
                 break
-            tm = 0.5 * (t[:-1] + t[1:])[cand]
-            zm = self.idx.drop(p0 + tm[:, None] * (p1 - p0), floor=_NONE)
-            dev = np.abs(zm - 0.5 * (z[:-1][cand] + z[1:][cand]))
-            add = dev > self.tol
-            if not add.any():
-                break
+            ta = t[:-1][cand]
+            gc = gap[cand]
+            # the midpoint and both quarter points: one lone probe can sit right where a
+            # kinked CL curve (contact jumping from one face to another) crosses its chord
+            tq = np.concatenate([ta + 0.25 * gc, ta + 0.5 * gc, ta + 0.75 * gc])
+            zq = self.idx.drop(p0 + tq[:, None] * (p1 - p0), floor=_NONE)
+            za = np.tile(z[:-1][cand], 3)
+            zb = np.tile(z[1:][cand], 3)
+            fr = np.repeat([0.25, 0.5, 0.75], len(ta))
+            # distance of each probe from the chord in the vertical plane of the pass: on a
+            # near-vertical stretch of the CL curve (a rim sliding off an edge) the vertical
+            # deviation says nothing about how far the tool leaves the CL surface
+            h = np.tile(gc, 3) * L
+            dz = zb - za
+            dev = np.abs(zq - (za + fr * dz)) * h / np.sqrt(h * h + dz * dz)
+            bad = ((dev > 0.5 * self.tol) & (zq > _NONE)).reshape(3, -1).any(axis=0)
+            add = np.tile(bad, 3)
+            tm, zm = tq, zq
             t = np.concatenate([t, tm[add]])
             z = np.concatenate([z, zm[add]])
             o = np.argsort(t, kind="stable")
