@@ -70,6 +70,16 @@ def run(ctx) -> None:
              f"final state {res.last_status.full_state if res.last_status else '?'}")
     ctx.echo(f"log of every line and response: {ctx.out / 'stream_log.json'}")
 
+    # how long the job takes on the machine: the same simulator with real move timing, on a
+    # simulated clock (the M0 of a tool change would wait for a button: stop the run there)
+    from machines.grblsim.offline import run_offline
+
+    t1 = time.perf_counter()
+    upto = next((i for i, p in enumerate(program) if p.text in ("M0", "M00")), len(program))
+    off = run_offline([p.text for p in program[:upto]])
+    ctx.echo(f"machine time with GRBL's planner (grblsim timing=real, simulated clock): "
+             f"{off.seconds / 60:.1f} min for {off.oks} lines, simulated in {time.perf_counter() - t1:.1f} s")
+
     # pull the cable half way, then resume from the line the streamer names
     k = max(1, len(program) // 2)
     try:

@@ -191,7 +191,7 @@ def test_demo_step_streams_pulls_cable_and_resumes(tmp_path):
     ctx.artifacts["gcode"] = nc
     demo_stream.run(ctx)
     text = "\n".join(out)
-    assert "check mode ($C) passed" in text and "overflows 0" in text
+    assert "check mode ($C) passed" in text and "overflows 0" in text and "machine time with GRBL" in text
     assert "exactly the remainder" in text and "NOT the remainder" not in text
     assert (tmp_path / "stream_log.json").is_file()
     out.clear()

@@ -7,6 +7,7 @@ import serial
 
 from machines.grbl import protocol as P
 from machines.grblsim import GrblSim, SimOptionError, Timing, parse_options
+from machines.grblsim.offline import run_offline
 from machines.grblsim.planner import trapezoid_time
 
 
@@ -305,28 +306,6 @@ def test_dollar_commands_need_idle_and_report():
     assert talk(sim, b"G0 X1\n", 10.0) == []                 # asleep until reset
 
 
-def _run_real_timing(lines, opts="timing=real"):
-    """Feed lines by character counting against a simulated clock; return the finishing time."""
-    sim = fresh(opts)
-    data = [(ln.replace(" ", "") + "\n").encode() for ln in lines]
-    t, k, inflight, acked = 0.0, 0, [], 0
-    while acked < len(data) or not sim.planner.empty:
-        while k < len(data) and sum(inflight) + len(data[k]) <= 127:
-            sim.receive(data[k], t)
-            inflight.append(len(data[k]))
-            k += 1
-        sim.step(t)
-        out = sim.read_output(t)
-        assert b"error" not in out, out
-        for _ in range(out.count(b"ok")):
-            inflight.pop(0)
-            acked += 1
-        nxt = sim.next_event(t)
-        t = nxt if nxt is not None and nxt > t else t + 1e-4
-    assert sim.stats.overflows == 0
-    return t
-
-
 def test_real_timing_agrees_with_kernel_planner_estimate():
     """Oracle: the kernel's GRBL planner model (cam.gcode.planner.estimate) on the same program."""
     from cam.gcode.planner import estimate
@@ -335,7 +314,9 @@ def test_real_timing_agrees_with_kernel_planner_estimate():
     lines = (["G21 G90 G17", "G1 F400"]
              + [f"G1 X{10 * math.cos(i * 0.3):.3f} Y{10 * math.sin(i * 0.3):.3f}" for i in range(60)]
              + ["G1 X0 Y0", "G0 X20", "G1 Y5 F300", "G2 X30 Y5 R5", "G1 X30 Y20 Z3 F450"])
-    t_sim = _run_real_timing(lines)
+    run = run_offline([ln.replace(" ", "") for ln in lines])
+    assert run.oks == len(lines) and run.errors == [] and run.stats.overflows == 0
+    t_sim = run.seconds
     t_est = estimate(read_gcode(lines).toolpath, buffer=15).seconds
     assert t_sim == pytest.approx(t_est, rel=0.01)
 
