@@ -198,3 +198,9 @@ def test_demo_step_streams_pulls_cable_and_resumes(tmp_path):
     ctx.artifacts.clear()
     demo_stream.run(ctx)                      # no G-code from earlier steps: its own program
     assert "fallback program" in "\n".join(out) and "exactly the remainder" in "\n".join(out)
+
+
+def test_loopback_port_is_not_grbl(nc, capsys):
+    # pyserial's own loop:// echoes what is written: no banner, even after the soft reset
+    assert main(["stream", str(nc), "--port", "loop://", "--connect-timeout", "0.1"]) == 9
+    assert "no GRBL banner" in capsys.readouterr().err
