@@ -1,0 +1,69 @@
+"""Demo step: scallop-controlled 3D finishing of the freeform sample part with a ball cutter."""
+from __future__ import annotations
+
+import time
+
+#: cutter and target cusp height of the demo (mm)
+TOOL = "ball:6"
+SCALLOP = 0.01
+
+
+def run(ctx) -> None:
+    import numpy as np
+
+    from cam.atomic import write_lines
+    from cam.cutters import parse_cutter
+    from cam.dropcutter import MeshIndex
+    from cam.finishing import finish
+    from cam.gcode.post import emit
+    from cam.scallop import stepover_for_cusp
+    from exchange.mesh import tessellate
+    from exchange.read import read_shape
+
+    ctx.section("3D finishing: freeform top, ball cutter, scallop height control")
+    part = ctx.examples / "freeform.step"
+    t0 = time.perf_counter()
+    tris, _ = tessellate(read_shape(part).shape, linear=0.01)
+    cutter = parse_cutter(TOOL)
+    idx = MeshIndex(tris, cutter)
+    ctx.echo(f"{part.name}: {len(tris)} triangles, z {idx.zmin:.3f}..{idx.zmax:.3f} mm "
+             f"({time.perf_counter() - t0:.1f} s to read and mesh)")
+
+    # drop-cutter throughput on a 200 x 200 grid over the part
+    g = np.linspace(0.0, 60.0, 200)
+    X, Y = np.meshgrid(g, g)
+    xy = np.column_stack([X.ravel(), Y.ravel()])
+    idx.drop(xy[:10])  # compiled code loads from the numba cache on first use
+    t1 = time.perf_counter()
+    z = idx.drop(xy)
+    dt = time.perf_counter() - t1
+    ctx.echo(f"drop-cutter {TOOL}: {len(xy)} points in {dt:.2f} s ({len(xy) / dt:,.0f} points/s), "
+             f"CL z {z.min():.3f}..{z.max():.3f} mm")
+
+    t2 = time.perf_counter()
+    tp = finish("scallop", idx, cutter, scallop=SCALLOP, angle=0.0, tolerance=0.005, feed=1500,
+                plunge=400, rpm=18000)
+    ctx.echo(f"scallop finishing, target cusp {SCALLOP} mm (flat stepover "
+             f"{stepover_for_cusp(cutter.radius, SCALLOP):.3f} mm, tighter where the surface is "
+             f"convex or sloped): {len(tp)} moves in {time.perf_counter() - t2:.1f} s, "
+             f"cut {tp.cut_length:.0f} mm, rapid {tp.rapid_length:.0f} mm")
+    # every CL point sits on the CL surface: the tool touches, never cuts into, the part
+    cut = ~tp.is_rapid
+    check = idx.drop(np.ascontiguousarray(tp.end[cut, :2]), floor=-np.inf)
+    ctx.echo(f"gouge check at {int(cut.sum())} CL points: deepest {max(0.0, float((check - tp.end[cut, 2]).max())):.2e} mm")
+
+    out = ctx.out / "freeform_finish.nc"
+    n = write_lines(out, emit(tp, post="grbl", program_name="freeform scallop finish",
+                              tools={1: TOOL}))
+    ctx.echo(f"wrote {out} ({n} lines, grbl)")
+    try:
+        from cli.plot import plot_toolpath
+
+        png = ctx.out / "freeform_finish.png"
+        plot_toolpath(png, tp, title=f"freeform.step — scallop {SCALLOP} mm, {TOOL}",
+                      stock=(0, 0, 0, 60, 60, float(idx.zmax)))
+        ctx.echo(f"picture: {png}")
+    except ImportError:  # pragma: no cover - matplotlib is a core dependency
+        pass
+    ctx.artifacts["finish_gcode"] = out
+    ctx.artifacts["finish_tool"] = TOOL
