@@ -111,7 +111,7 @@ def test_status_report_fields_and_buffer():
     sim = fresh()
     out = talk(sim, b"?")
     st = P.parse_line(out[0])
-    assert st.state == "Idle" and st.buffer_blocks == 15 and st.buffer_bytes == 127
+    assert st.state == "Idle" and st.buffer_blocks == 15 and st.buffer_bytes == 128
     assert st.wco == (0.0, 0.0, 0.0) and st.mpos == (0.0, 0.0, 0.0)
     sim.receive(b"G0 X1\nG0 X2\n", 0.0)        # in the ring, not parsed yet
     assert sim.ring_used == 12
@@ -228,7 +228,7 @@ def test_planner_fills_and_blocks_parser():
         out += talk(sim, data[k:k + 100])
     assert out.count("ok") == 15                       # planner holds 15 blocks, then parsing stops
     st = P.parse_line(talk(sim, b"?")[0])
-    assert st.buffer_blocks == 0 and st.buffer_bytes < 127
+    assert st.buffer_blocks == 0 and st.buffer_bytes < 128
     # the first 1 mm block ends after 2*sqrt(1/10) s at most -> one more ok
     t = 2 * math.sqrt(0.1) + 0.01
     sim.step(t)

@@ -365,7 +365,8 @@ class GrblSim:
             off = self._work_offset()
             parts.append("WPos:" + ",".join(f"{(v - o) / scale:.3f}" for v, o in zip(mpos, off)))
         if mask & 2:
-            parts.append(f"Bf:{self.planner.free},{self.ring_capacity - len(self._ring)}")
+            # GRBL reports RX_BUFFER_SIZE minus the bytes queued: 128 when empty
+            parts.append(f"Bf:{self.planner.free},{self.rx_size - len(self._ring)}")
         held = self.state in ("Hold", "Door") and now >= self._hold_stop
         speed = 0.0 if (self.instant or held) else self.planner.current_speed(now) * 60.0
         rpm = self.rpm if self.spindle in (3, 4) else 0.0
