@@ -362,3 +362,12 @@ def test_fast_path_matches_general_parser():
     assert a.trace == b.trace and len(a.trace) > 100
     assert 80 < sum(hits) < len(hits)                 # both paths really ran
     assert (a.motion, a.feed, a.units, a.distance, a.wcs) == (b.motion, b.feed, b.units, b.distance, b.wcs)
+
+
+def test_wco_sent_when_it_changes():
+    sim = fresh()
+    talk(sim, b"?")                                   # first report carries WCO
+    assert "WCO:" not in talk(sim, b"?")[0]
+    talk(sim, b"G10 L2 P1 X4\n")
+    st = P.parse_line(talk(sim, b"?")[0])
+    assert st.wco == (4.0, 0.0, 0.0)

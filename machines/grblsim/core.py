@@ -122,6 +122,7 @@ class GrblSim:
         self.startup_lines = ["", ""]
         self.ov = [100, 100, 100]
         self.report_count = 0
+        self._last_wco = None
         self._hold_stop = math.inf
         self._eols = 0
         self._wake = -math.inf
@@ -372,8 +373,10 @@ class GrblSim:
         rpm = self.rpm if self.spindle in (3, 4) else 0.0
         parts.append(f"FS:{speed / scale:.0f},{rpm:.0f}")
         k = self.report_count % 10
-        if k == 0:
-            parts.append("WCO:" + ",".join(f"{v / scale:.3f}" for v in self._work_offset()))
+        wco = self._work_offset()
+        if k == 0 or wco != self._last_wco:      # GRBL sends WCO at once when it changes
+            self._last_wco = wco
+            parts.append("WCO:" + ",".join(f"{v / scale:.3f}" for v in wco))
         elif k == 5:
             parts.append(f"Ov:{self.ov[0]},{self.ov[1]},{self.ov[2]}")
             acc = ("S" if self.spindle == 3 else "C" if self.spindle == 4 else "") + \
