@@ -106,11 +106,11 @@ def _surface(part_shape, model, *, method, max_strain, force):
     from cam.errors import FlattenError
     from cam.flatten import unroll
     from cam.flatten.classify import classify_face
-    from cam.flatten.meshflat import flatten_mesh, weld
-    from exchange.mesh import tessellate
+    from cam.flatten.meshflat import flatten_mesh
+    from exchange.sheet import face_meshes
 
     pieces, faces_rep = [], []
-    tris, owner = None, None
+    meshes = None
     worst = 0.0
     for f in model.faces:
         cls = classify_face(f)
@@ -133,9 +133,12 @@ def _surface(part_shape, model, *, method, max_strain, force):
             tri2 = strip.points[strip.triangles]
             val = np.repeat(np.abs(strip.diag_strain), 2)
         else:
-            if tris is None:
-                tris, owner = tessellate(part_shape)
-            v, fc = weld(tris[owner == f.index])
+            if meshes is None:
+                meshes = face_meshes(part_shape, [g.index for g in model.faces
+                                                  if g.kind not in ("plane", "cylinder", "cone") and g.ruled is None])
+            if f.index not in meshes:
+                raise FlattenError(f"face {f.index} ({f.kind}) could not be triangulated")
+            v, fc = meshes[f.index]
             res = flatten_mesh(v, fc, method=method, max_strain=None)
             strain = res.report.max_strain
             worst = max(worst, strain)

@@ -386,3 +386,57 @@ def estimate_thickness(model: SheetModel, *, angle_tol: float = 1e-6) -> float:
     if not votes:
         return 0.0
     return max(votes.items(), key=lambda kv: kv[1])[0]
+
+
+def face_meshes(shape, indices, *, linear: float = 0.01, angular: float = 0.1) -> dict:
+    """Indexed triangulation of the chosen faces, in OCCT's own node numbering.
+
+    Unlike a welded triangle soup, this keeps the two copies of every node on a periodic
+    face's seam apart, so a closed tube arrives cut open along its seam and can be flattened.
+
+    Parameters
+    ----------
+    shape : OCP.TopoDS.TopoDS_Shape
+    indices : iterable of int
+        Face indices (``TopExp.MapShapes`` order, as :class:`FaceData.index`).
+    linear, angular : float
+        Mesh deflections (mm, rad) when the shape has no triangulation yet.
+
+    Returns
+    -------
+    dict int -> (vertices (V, 3) float64, faces (F, 3) int64)
+        Triangles counter-clockwise seen from outside the material; faces OCCT could not
+        triangulate are missing.
+    """
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED
+    from OCP.TopExp import TopExp
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.TopoDS import TopoDS
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+
+    fmap = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, TopAbs_FACE, fmap)
+    out = {}
+    meshed = False
+    for i in indices:
+        face = TopoDS.Face_s(fmap.FindKey(i + 1))
+        loc = TopLoc_Location()
+        tri = BRep_Tool.Triangulation_s(face, loc)
+        if tri is None and not meshed:
+            BRepMesh_IncrementalMesh(shape, linear, False, angular, True)
+            meshed = True
+            tri = BRep_Tool.Triangulation_s(face, loc)
+        if tri is None or tri.NbTriangles() == 0:
+            continue
+        trsf = loc.Transformation()
+        v = np.empty((tri.NbNodes(), 3))
+        for k in range(1, tri.NbNodes() + 1):
+            p = tri.Node(k).Transformed(trsf)
+            v[k - 1] = (p.X(), p.Y(), p.Z())
+        f = np.array([tri.Triangle(k).Get() for k in range(1, tri.NbTriangles() + 1)], dtype=np.int64) - 1
+        if face.Orientation() == TopAbs_REVERSED:
+            f = f[:, ::-1]
+        out[i] = (v, np.ascontiguousarray(f))
+    return out

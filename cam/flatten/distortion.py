@@ -18,7 +18,10 @@ import numpy as np
 
 from cam.errors import InvalidInput
 
-__all__ = ["Distortion", "distortion", "triangle_angles"]
+__all__ = ["Distortion", "distortion", "triangle_angles", "MIN_QUALITY"]
+
+#: triangles of worse shape quality (1 = equilateral) are left out of the report (valid=False)
+MIN_QUALITY = 1e-3
 
 
 @dataclass
@@ -31,7 +34,8 @@ class Distortion:
         Singular values, largest first.
     strain, area_ratio, angle_error : (T,) float64
     valid : (T,) bool
-        False for zero-area triangles (their values are nan).
+        False for zero-area and needle triangles (quality below :data:`MIN_QUALITY`); their
+        values are nan and they do not enter the summaries.
     max_strain, rms_strain, max_angle_error : float
     area_3d, area_flat : float
     """
@@ -83,7 +87,11 @@ def distortion(tri3, tri2) -> Distortion:
     n = np.cross(e1, e2)
     a3 = 0.5 * np.linalg.norm(n, axis=1)
     l1 = np.linalg.norm(e1, axis=1)
-    valid = (a3 > 1e-14 * np.maximum(l1, 1e-300) ** 2) & (l1 > 0)
+    # needles and slivers (shape quality 4 sqrt(3) A / sum(l^2) below MIN_QUALITY) have an
+    # ill-conditioned Jacobian: any round-off in their flat corners reads as huge strain
+    lsum = (l1 ** 2 + np.linalg.norm(e2, axis=1) ** 2 + np.linalg.norm(e2 - e1, axis=1) ** 2)
+    quality = 4.0 * np.sqrt(3.0) * a3 / np.maximum(lsum, 1e-300)
+    valid = (quality >= MIN_QUALITY) & (l1 > 0)
     T = len(tri3)
     sigma = np.full((T, 2), np.nan)
     if valid.any():
