@@ -37,6 +37,8 @@ RT_HOLD = P.realtime("feed_hold")
 RT_RESET = P.realtime("soft_reset")
 RT_RESUME = P.realtime("cycle_start")
 _PAUSE_RE = re.compile(r"M0*0(?![\d.])")
+#: lines whose answer may legitimately come long after the controller looks idle
+_WAITS_RE = re.compile(r"G0*4(?![\d.])|\$H|M0*0(?![\d.])")
 
 #: commands that write EEPROM: a real AVR stops receiving while it writes, so nothing may follow
 _EEPROM_RE = re.compile(r"^(\$\d+=|\$N\d*=|\$RST=|\$I=)|G10(?=[^G]*L20?(?![\d.]))|G28\.1(?!\d)|G30\.1(?!\d)")
@@ -418,6 +420,9 @@ class Streamer:
         """
         st, t_st = self._status, self._status_t
         first = self._inflight[0]
+        if any(_WAITS_RE.search(item.pline.text) for item in self._inflight):
+            self._drained_since = None      # a dwell, homing or pause answers late while Idle
+            return
         drained = (st is not None and st.state == "Idle" and st.buffer_bytes is not None
                    and st.buffer_bytes >= self.limit and t_st > first.t_sent + 0.5)
         if not drained:

@@ -318,3 +318,9 @@ def test_error_in_real_timing_holds_before_reset_no_alarm():
     assert sim.state != "Alarm" and sim.stats.resets == 1   # reset after Hold:0: position kept
     held = [e for e in log.events if e.get("kind") == "status" and "Hold:0" in e["text"]]
     assert held and held[-1]["t"] < [e for e in log.events if e.get("text") == "0x18"][0]["t"]
+
+
+def test_long_dwell_is_not_a_lost_ok():
+    lines = ["G21", "G4 P1.2", "G0 X1"]
+    res, err, log, sim, _ = run("grblsim://?timing=real", lines, timeout=0.3, protocol="send-response")
+    assert err is None and res.lines_acked == 3 and res.seconds >= 1.2
