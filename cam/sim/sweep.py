@@ -14,11 +14,11 @@ minimum, found exactly: the stationary point ``sigma = s - tau`` of ``f`` solves
 ``h'(r) sigma / r = m``, which has a closed form for the ball
 (``sigma = m sqrt((R^2 - w^2) / (1 + m^2))``) and the vee (``sigma = m |w| / sqrt(k^2 - m^2)``
 with ``k = cot(half angle)``, none when ``|m| >= k``), none at all for the flat (the
-minimum is at an end of the interval), and is bracketed and bisected for the bull
-(monotone in ``sigma``). Clamping it into the covering interval gives the minimum.
+minimum is at an end of the interval), and is found by Newton's method inside a shrinking
+bracket for the bull (the left side is monotone in ``sigma``). Clamping it into the covering interval gives the minimum.
 
 Arcs (and helices) are cut as lines within a chord tolerance much smaller than a cell
-(default :data:`cam.tolerances.CHORD`), so the surface they leave is the arc's own to that
+(default a tenth of :data:`cam.tolerances.CHORD`), so the surface they leave is the arc's own to that
 tolerance.
 
 The kernel runs over bands of rows in parallel (numba ``prange``); each band applies the
@@ -43,7 +43,7 @@ __all__ = ["simulate", "sweep_segments"]
 log = logging.getLogger(__name__)
 
 _BIG = 1e300
-_BISECT = 48
+_BISECT = 100
 
 
 @njit(cache=True, inline="always")
@@ -64,19 +64,22 @@ def _profile(code, R, rc, k, r):
 
 @njit(cache=True, inline="always")
 def _bull_slope(R, rc, sigma, w2):
-    # d/dsigma of h(sqrt(sigma^2 + w^2)) for the bull: h'(r) sigma / r
+    """d/dsigma of h(sqrt(sigma^2 + w^2)) for the bull, h'(r) sigma / r, and its derivative."""
     r = math.sqrt(sigma * sigma + w2)
     d = r - (R - rc)
     if d <= 0.0 or r <= 0.0:
-        return 0.0
+        return 0.0, 0.0
     q = rc * rc - d * d
-    if q <= 0.0:
-        return _BIG if sigma > 0 else -_BIG
-    return d / math.sqrt(q) * sigma / r
+    if q <= 1e-300:
+        return (_BIG if sigma > 0 else -_BIG), _BIG
+    sq = math.sqrt(q)
+    hp = d / sq                      # h'(r)
+    hpp = rc * rc / (q * sq)         # h''(r)
+    return hp * sigma / r, hpp * sigma * sigma / (r * r) + hp * w2 / (r * r * r)
 
 
 @njit(cache=True, inline="always")
-def _stationary(code, R, rc, k, m, w2, c):
+def _stationary(code, R, rc, k, m, w2, c, guess):
     """Along-track offset sigma of the cell ahead of the tip where f is stationary."""
     if code == 0:
         if m > 0.0:
@@ -90,17 +93,87 @@ def _stationary(code, R, rc, k, m, w2, c):
         if abs(m) >= k:
             return _BIG if m > 0.0 else -_BIG
         return m * math.sqrt(w2) / math.sqrt(k * k - m * m)
-    # bull: the slope of the profile term rises monotonically from -inf to +inf over [-c, c]
+    # bull: the slope of the profile term rises monotonically from -inf to +inf over [-c, c];
+    # Newton from the ball's answer, kept inside a shrinking bracket (bisection when it leaves)
     if m == 0.0:
         return 0.0
     lo, hi = -c, c
+    # warm start from the table (or the ball's answer)
+    sig = guess if -c < guess < c else m * c / math.sqrt(1.0 + m * m)
     for _ in range(_BISECT):
-        mid = 0.5 * (lo + hi)
-        if _bull_slope(R, rc, mid, w2) < m:
-            lo = mid
+        g, dg = _bull_slope(R, rc, sig, w2)
+        g -= m
+        if g == 0.0:
+            return sig
+        if g < 0.0:
+            lo = sig
         else:
-            hi = mid
-    return 0.5 * (lo + hi)
+            hi = sig
+        if dg > 0.0:
+            step = g / dg
+            if abs(step) <= 1e-13 * (1.0 + c):
+                return sig - step
+            new = sig - step
+            if not (lo < new < hi):
+                new = 0.5 * (lo + hi)
+        else:
+            new = 0.5 * (lo + hi)
+        if hi - lo <= 1e-13 * (1.0 + c):
+            return new
+        sig = new
+    return sig
+
+
+#: the bull's stationary points are tabulated over (|w| / R, atan|m|) and polished by Newton
+_TAB_W = 129
+_TAB_T = 128
+
+
+@njit(cache=True)
+def _bull_table(R, rc):
+    tab = np.empty((_TAB_W, _TAB_T + 1))
+    for iw in range(_TAB_W):
+        w = R * iw / (_TAB_W - 1)
+        w2 = min(w * w, R * R)
+        c = math.sqrt(max(R * R - w2, 0.0))
+        for it in range(_TAB_T + 1):
+            th = 0.5 * math.pi * min(it, _TAB_T - 0.5) / _TAB_T
+            tab[iw, it] = _stationary(2, R, rc, 0.0, math.tan(th), w2, c, _BIG) if c > 0.0 else 0.0
+    return tab
+
+
+@njit(cache=True, inline="always")
+def _bull_guess(tab, R, w2, it0, ft, m):
+    fw = math.sqrt(w2) / R * (_TAB_W - 1)
+    iw0 = min(int(fw), _TAB_W - 2)
+    a = fw - iw0
+    g = ((1 - a) * ((1 - ft) * tab[iw0, it0] + ft * tab[iw0, it0 + 1])
+         + a * ((1 - ft) * tab[iw0 + 1, it0] + ft * tab[iw0 + 1, it0 + 1]))
+    return g if m > 0.0 else -g
+
+
+@njit(cache=True, inline="always")
+def _bull_polish(R, rc, m, w2, c, sig):
+    """Newton from the tabulated guess; the safeguarded solver when that does not settle."""
+    if m == 0.0:
+        return 0.0
+    a2 = (R - rc) * (R - rc)
+    if sig * sig + w2 <= a2:
+        # on the flat bottom the slope is 0: the root lies just past its rim
+        edge = math.sqrt(max(a2 - w2, 0.0)) + 1e-9
+        sig = edge if m > 0.0 else -edge
+    for _ in range(4):
+        g, dg = _bull_slope(R, rc, sig, w2)
+        if dg <= 0.0 or dg >= _BIG:
+            break
+        step = (g - m) / dg
+        new = sig - step
+        if not (-c < new < c):
+            break
+        if abs(step) <= 1e-11 * (1.0 + c):
+            return new
+        sig = new
+    return _stationary(2, R, rc, 0.0, m, w2, c, sig)
 
 
 @njit(cache=True, inline="always")
@@ -116,7 +189,7 @@ def _interval(alpha, beta, lo, hi):
 
 
 @njit(cache=True, parallel=True)
-def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nbands, removed):
+def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nbands, removed, tab):
     ny, nx = z.shape
     n = P0.shape[0]
     per = (ny + nbands - 1) // nbands
@@ -141,9 +214,14 @@ def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nba
             L = math.sqrt(ex * ex + ey * ey)
             vertical = L <= 1e-9
             ux = uy = m = 0.0
+            it0, ft = 0, 0.0
             if not vertical:
                 ux, uy = ex / L, ey / L
                 m = (bz - az) / L
+                if code == 2:
+                    fth = math.atan(abs(m)) / (0.5 * math.pi) * _TAB_T
+                    it0 = min(int(fth), _TAB_T - 1)
+                    ft = fth - it0
             zmin_move = min(az, bz)
             best = 0.0
             for i in range(i0, i1 + 1):
@@ -193,7 +271,10 @@ def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nba
                         hi = min(L, s + c)
                         if lo > hi:
                             continue
-                        sig = _stationary(code, R, rc, k, m, w2, c)
+                        if code == 2:
+                            sig = _bull_polish(R, rc, m, w2, c, _bull_guess(tab, R, w2, it0, ft, m))
+                        else:
+                            sig = _stationary(code, R, rc, k, m, w2, c, 0.0)
                         tau = min(max(s - sig, lo), hi)
                         ds = s - tau
                         val = az + m * tau + _profile(code, R, rc, k, math.sqrt(ds * ds + w2))
@@ -255,7 +336,7 @@ def sweep_segments(hmap: HeightMap, starts, ends, cutter: Cutter, *, owner=None,
     seg_last = np.full(hmap.z.shape, -1, dtype=np.int64)
     _sweep_kernel(hmap.z, seg_last, float(hmap.x0), float(hmap.y0), float(hmap.dx),
                   float(hmap.dy), float(hmap.z_bottom), float(hmap.z_top), P0, P1, code, R, rc,
-                  k, nbands, removed)
+                  k, nbands, removed, _bull_table(R, rc) if code == 2 else np.zeros((2, 2)))
     hit = seg_last >= 0
     hmap.last_move[hit] = own[seg_last[hit]]
     per_seg = removed.max(axis=0)
@@ -280,8 +361,8 @@ def simulate(toolpath: Toolpath, cutter: Cutter, stock, *, resolution: float | N
     resolution : float
         Cell size (mm); required with a box, must be omitted with a height map.
     chord_tol : float, optional
-        Chord tolerance (mm) for cutting arcs as lines; default the smaller of
-        :data:`cam.tolerances.CHORD` and a hundredth of a cell.
+        Chord tolerance (mm) for cutting arcs as lines; default the smaller of a tenth
+        of :data:`cam.tolerances.CHORD` and a hundredth of a cell.
 
     Returns
     -------
@@ -308,7 +389,7 @@ def simulate(toolpath: Toolpath, cutter: Cutter, stock, *, resolution: float | N
         raise InvalidInput(f"toolpath must be a cam.toolpath.Toolpath, got {type(toolpath).__name__}")
     n = len(toolpath)
     if chord_tol is None:
-        chord_tol = min(tolerances.CHORD, 0.01 * hmap.cell)
+        chord_tol = min(0.1 * tolerances.CHORD, 0.01 * hmap.cell)
     if n and np.any(toolpath.is_arc):
         # source_line carries the owner move through linearize()
         tagged = Toolpath.from_arrays(toolpath.start, toolpath.end, toolpath.kind, toolpath.feed,
