@@ -35,7 +35,8 @@ from cam.contour import Contour
 from cam.errors import InvalidInput, OffsetError
 from cam.seg2d import Segments, all_intersections, distance_to_segments, segments_of
 
-__all__ = ["offset", "offset_many", "distance_to_contours", "raw_offset", "orient_region"]
+__all__ = ["offset", "offset_many", "offset_curve", "fit_arcs", "curve_to_contour", "distance_to_contours",
+           "raw_offset", "orient_region"]
 
 log = logging.getLogger(__name__)
 
@@ -110,6 +111,14 @@ def raw_offset(contour: Contour, left: float, *, eps: float = 1e-12):
     cusp = np.abs(np.abs(turn) - math.pi) < 1e-12
     turn = np.where(cusp, -math.pi * math.copysign(1.0, left), turn)  # go round the outside
     jb = np.where(np.abs(turn) < 1e-15, 0.0, np.tan(turn / 4.0))
+    join_ok = np.hypot(*(e - bb).T) > eps
+    # at a concave vertex the two offsets usually cross next to it: cut both there instead of
+    # adding a join loop. Near-tangent vertices (arc fits of splines) would otherwise leave loops
+    # so thin that their slices miss |d| by less than rounding, which no distance test can sort.
+    concave = np.nonzero(join_ok & (turn * left > 0) & ~cusp)[0]
+    if len(concave):
+        q0, q1, bul, trimmed = _trim_concave(q0, q1, bul, concave, n, eps)
+        join_ok[trimmed] = False
     # interleave segment i, join i, segment i + 1 ...
     a0 = np.full((n, 2, 2), np.nan)
     a1 = np.full((n, 2, 2), np.nan)
@@ -118,9 +127,42 @@ def raw_offset(contour: Contour, left: float, *, eps: float = 1e-12):
     a0[:nj, 1], a1[:nj, 1], ab[:nj, 1] = e, bb, jb
     keep = np.zeros((n, 2), dtype=bool)
     keep[:, 0] = (np.hypot(*(q1 - q0).T) > eps) | (bul != 0)
-    keep[:nj, 1] = np.hypot(*(e - bb).T) > eps
+    keep[:nj, 1] = join_ok
     gen = np.repeat(np.arange(n), 2).reshape(n, 2)
     return a0[keep], a1[keep], ab[keep], gen[keep]
+
+
+def _trim_concave(q0, q1, bul, concave, n, eps):
+    """Cut the raw offsets on both sides of each concave vertex at their crossing nearest to it."""
+    from cam.seg2d import _pair_intersections
+
+    raw = Segments.from_bulges(q0, q1, bul)
+    cols = raw.columns()
+    fs = np.zeros(n)
+    fe = np.ones(n)
+    start_pt = q0.copy()
+    end_pt = q1.copy()
+    tmp = np.empty((4, 4))
+    scale = max(float(np.abs(q0).max()), float(np.abs(q1).max()), 1.0)
+    ieps = max(1e-10 * scale, eps)
+    trimmed = []
+    for v in concave.tolist():
+        i, j = v, (v + 1) % n
+        if i == j:
+            continue
+        m = _pair_intersections(i, j, *cols, ieps, tmp)
+        best = None
+        for h in range(m):
+            f_i, f_j = tmp[h, 0], tmp[h, 1]
+            if f_i > fs[i] and f_j < fe[j] and (best is None or f_i - f_j > best[0] - best[1]):
+                best = (f_i, f_j, tmp[h, 2], tmp[h, 3])
+        if best is None:
+            continue
+        fe[i], fs[j] = best[0], best[1]
+        end_pt[i] = start_pt[j] = (best[2], best[3])
+        trimmed.append(v)
+    newb = np.where(raw.arc, np.tan(raw.sw * (fe - fs) / 4.0), 0.0)
+    return start_pt, end_pt, newb, np.array(trimmed, dtype=np.int64)
 
 
 def distance_to_contours(points, contours: Sequence[Contour], *, reach: float | None = None,
@@ -433,3 +475,145 @@ def offset_many(contours: Sequence[Contour], distance: float, *, tol: float = to
     pieces = [p for p in pieces if abs(p.signed_area) > 1e-18 * scale * scale or p.length > 1e-9 * scale]
     _strict_check(pieces, cs, d, tol)
     return pieces
+
+
+# ----------------------------------------------------------------------------- splines
+
+def _arc_through(p0, p1, p2):
+    """Bulge of the arc from p0 to p2 through p1, centre and radius (bulge 0, nan, inf for a line)."""
+    ax, ay = p1 - p0
+    bx, by = p2 - p0
+    cross = ax * by - ay * bx
+    scale = max(math.hypot(ax, ay), math.hypot(bx, by)) ** 2
+    if abs(cross) <= 1e-14 * scale:
+        return 0.0, None, math.inf
+    a2, b2 = ax * ax + ay * ay, bx * bx + by * by
+    ux = (by * a2 - ay * b2) / (2 * cross)
+    uy = (ax * b2 - bx * a2) / (2 * cross)
+    c = p0 + np.array([ux, uy])
+    r = math.hypot(ux, uy)
+    a0 = math.atan2(p0[1] - c[1], p0[0] - c[0])
+    a_2 = math.atan2(p2[1] - c[1], p2[0] - c[0])
+    if cross > 0:
+        sweep = (a_2 - a0) % (2 * math.pi)
+    else:
+        sweep = -((a0 - a_2) % (2 * math.pi))
+    return math.tan(sweep / 4.0), c, r
+
+
+def _fits(pts: np.ndarray, i: int, j: int, eps: float):
+    """Arc (or line) from pts[i] to pts[j] through the middle sample, if all samples are within eps."""
+    m = (i + j) // 2
+    b, c, r = _arc_through(pts[i], pts[m], pts[j])
+    q = pts[i:j + 1]
+    if c is None or r > 1e6 * max(float(np.ptp(q, axis=0).max()), 1e-12):
+        d = pts[j] - pts[i]
+        ln = math.hypot(*d)
+        if ln == 0:
+            return None
+        err = np.abs((q[:, 0] - pts[i, 0]) * d[1] - (q[:, 1] - pts[i, 1]) * d[0]) / ln
+        return 0.0 if err.max() <= eps else None
+    if abs(4 * math.atan(b)) > 1.5 * math.pi:
+        return None
+    err = np.abs(np.hypot(q[:, 0] - c[0], q[:, 1] - c[1]) - r)
+    if err.max() > eps:
+        return None
+    # the samples must run along the arc in order (no fold back)
+    ang = np.unwrap(np.arctan2(q[:, 1] - c[1], q[:, 0] - c[0]))
+    steps = np.diff(ang) * (1 if b > 0 else -1)
+    if np.any(steps < -1e-12):
+        return None
+    return b
+
+
+def fit_arcs(points, *, tol: float, closed: bool = False) -> Contour:
+    """A line/arc contour within ``tol`` (mm) of a dense polyline (greedy longest-arc fit).
+
+    Parameters
+    ----------
+    points : (N, 2) float64
+        Samples of a smooth curve, dense enough that the polyline is itself a good approximation.
+    tol : float
+        Largest distance (mm) from any sample to the fitted contour.
+    closed : bool
+        Whether the polyline closes (its first point is not repeated at the end).
+    """
+    pts = np.asarray(points, float).reshape(-1, 2)
+    if closed:
+        pts = np.vstack([pts, pts[:1]])
+    n = len(pts)
+    if n < 2:
+        raise InvalidInput("fit_arcs needs at least two points")
+    verts, bul = [pts[0]], []
+    i = 0
+    while i < n - 1:
+        # grow the step exponentially, then bisect for the longest arc that still fits
+        best_j, best_b = i + 1, 0.0
+        step = 2
+        while i + step < n:
+            b = _fits(pts, i, i + step, tol)
+            if b is None:
+                break
+            best_j, best_b = i + step, b
+            step *= 2
+        lo, hi = best_j, min(i + step, n - 1)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            b = _fits(pts, i, mid, tol)
+            if b is None:
+                hi = mid
+            else:
+                lo, best_b = mid, b
+        if hi == n - 1 and hi > lo:
+            b = _fits(pts, i, hi, tol)
+            if b is not None:
+                lo, best_b = hi, b
+        best_j = lo
+        verts.append(pts[best_j])
+        bul.append(best_b if best_j - i >= 2 else 0.0)
+        i = best_j
+    v = np.array(verts)
+    b = np.array(bul + [0.0])
+    if closed:
+        return Contour(v[:-1], b[:-1], True)
+    return Contour(v, b, False)
+
+
+def curve_to_contour(curve, *, tol: float = tolerances.OFFSET_SPLINE, closed: bool | None = None) -> Contour:
+    """A planar B-spline/NURBS/Bezier curve as a line/arc contour within ``tol`` (mm).
+
+    The curve is sampled so that its polyline is within ``tol / 4``, and arcs are fitted through
+    the samples within ``tol / 2``: every point of the contour is within ``tol`` of the curve.
+    ``closed``: default, closed when the curve's end points coincide within 1e-9 of its size.
+    """
+    from cam.curves import Bezier, BSpline
+
+    if isinstance(curve, Bezier):
+        curve = curve.to_bspline()
+    if not isinstance(curve, BSpline):
+        raise InvalidInput(f"expected a BSpline or Bezier curve, got {type(curve).__name__}")
+    if curve.dim != 2:
+        raise InvalidInput(f"planar offsets need a 2D curve, got dim={curve.dim}")
+    u = curve.adaptive_parameters(tol / 4.0)
+    pts = curve.evaluate(u)
+    size = max(float(np.ptp(pts, axis=0).max()), 1e-12)
+    if closed is None:
+        closed = bool(np.hypot(*(pts[-1] - pts[0])) <= 1e-9 * size)
+    if closed:
+        pts = pts[:-1]
+    return fit_arcs(pts, tol=tol / 2.0, closed=closed)
+
+
+def offset_curve(curve, distance: float, *, tol: float = tolerances.OFFSET_SPLINE) -> list[Contour]:
+    """Trimmed offset of a planar B-spline/NURBS/Bezier curve, as exact offsets of a line/arc fit.
+
+    The curve is first replaced by lines and arcs within ``tol / 2`` (:func:`curve_to_contour`);
+    that contour is offset exactly, so every output point lies at ``|distance|`` from the curve
+    within ``tol / 2``, however far ``distance`` exceeds the curve's smallest radius of curvature.
+
+    Parameters, sign convention and return value are those of :func:`offset` (a curve whose ends
+    meet is closed; positive = outward there, left of travel for open curves).
+    """
+    tol = _check_tol(tol)
+    c = curve_to_contour(curve, tol=tol)
+    return offset(c, distance, tol=tol)
