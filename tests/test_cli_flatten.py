@@ -133,3 +133,22 @@ def test_usage_errors_exit_2():
     assert run(["flatten", str(BRACKET), "--process", "waterjet"]).exit_code == 2
     assert run(["flatten", str(BRACKET), "--kerf", "-1"]).exit_code == 2
     assert run(["flatten", str(BRACKET), "--max-strain", "0"]).exit_code == 2
+
+
+def test_closed_band_is_cut_along_its_seam(tmp_path):
+    """A spherical zone is closed around its axis: flattening it needs the seam cut open,
+    which OCCT's own triangulation (two nodes per seam point) provides."""
+    from build123d import Box, Sphere, export_step
+
+    zone = Sphere(20) & Box(60, 60, 10)
+    path = tmp_path / "zone.step"
+    export_step(zone, str(path))
+    from cli.flatten import flatten_file
+
+    res = flatten_file(path, mode="surface", force=True)
+    band = [f for f in res.report["faces"] if f["class"] == "not developable"]
+    assert len(band) == 1
+    # band height 10 on a radius-20 sphere: area 2 pi R h; a cut-open band keeps most of it
+    assert band[0]["area_3d"] == pytest.approx(2 * math.pi * 20 * 10, rel=1e-6)
+    assert band[0]["area_flat"] == pytest.approx(band[0]["area_3d"], rel=0.05)
+    assert 0.005 < band[0]["max_strain"] < 0.5
