@@ -287,7 +287,7 @@ class GrblSim:
         self._link.clear()
         log.debug("grblsim: link dropped after %d responses", self._gcode_responses_read)
 
-    def _soft_reset(self, now: float, *, self_inflicted: bool = False) -> None:
+    def _soft_reset(self, now: float) -> None:
         self._advance_motion(now)
         moving = self.state in ("Idle", "Run", "Jog", "Home") or (self.state == "Hold" and now < self._hold_stop)
         in_motion = moving and not self.planner.empty and not self.instant
@@ -589,7 +589,7 @@ class GrblSim:
             return
         if self.opt.reset_at is not None and n == self.opt.reset_at and "reset" not in self._fired:
             self._fired.add("reset")
-            self._soft_reset(now, self_inflicted=True)
+            self._soft_reset(now)
             return
         if n in self.opt.error_at:
             self._respond(self.opt.error_code, now, True)

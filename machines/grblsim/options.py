@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from urllib.parse import parse_qs, urlsplit
 
 from machines.errors import MachineError
@@ -91,14 +91,13 @@ class SimOptions:
     baud: int = 0
     banner: bool = True
     homing: bool = False
-    extra: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 _INT = {"rx", "blocks", "line", "error_code", "alarm_at", "alarm_code", "drop_after", "reset_at",
         "hang_at", "lose_ok", "seed", "baud"}
 _FLOAT = {"garbage", "latency_ms"}
 _BOOL = {"strict", "banner", "homing"}
-_NAMES = [f.name for f in dataclasses.fields(SimOptions) if f.name != "extra"]
+_NAMES = [f.name for f in dataclasses.fields(SimOptions)]
 
 
 def _bool(key: str, v: str) -> bool:
