@@ -199,8 +199,25 @@ def _label_name(label) -> str:
             name = attr.Get().ToExtString()
         except (AttributeError, UnicodeDecodeError):  # older OCP: no UTF-16 accessor
             name = TCollection_AsciiString(attr.Get()).ToCString()
-        return "".join(ch for ch in name if ch.isprintable()).strip()
+        return _fix_cp1251("".join(ch for ch in name if ch.isprintable()).strip())
     return ""
+
+
+def _fix_cp1251(name: str) -> str:
+    """Undo Windows-1251 bytes read as Latin-1 (SolidWorks writes Cyrillic names raw).
+
+    Applied only to names with a run of three or more Latin-1 letters from U+00C0..U+00FF,
+    which real Latin-1 words practically never have, and only when the result is Cyrillic.
+    """
+    import re
+
+    if not re.search("[\u00c0-\u00ff]{3,}", name) or any(ord(c) > 255 for c in name):
+        return name
+    try:
+        fixed = name.encode("latin-1").decode("cp1251")
+    except UnicodeError:
+        return name
+    return fixed if re.search("[\u0400-\u04ff]{3,}", fixed) else name
 
 
 def _named_solids(shape_tool, labels, stem: str) -> list:

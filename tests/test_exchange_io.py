@@ -330,3 +330,23 @@ def test_tessellate_stl_input_is_returned_as_is(tmp_path):
     back, face = tessellate(read_shape(stl).shape)
     assert back.shape == written.shape and set(face) == {0}
     assert np.abs(np.sort(back.reshape(-1, 3), axis=0) - np.sort(written.reshape(-1, 3), axis=0)).max() < 1e-4
+
+
+@pytest.mark.parametrize("raw,want", [
+    ("Ãàéêà êëåïàëüíàÿ", "Гайка клепальная"),   # cp1251 bytes read as Latin-1
+    ("Müller Straße", "Müller Straße"),          # genuine Latin-1 stays
+    ("MMP.03.00.00.004 Drive shaft", "MMP.03.00.00.004 Drive shaft"),
+    ("", ""),
+])
+def test_cyrillic_names_repaired(raw, want):
+    from exchange.read import _fix_cp1251
+
+    assert _fix_cp1251(raw) == want
+
+
+def test_assembly_names_from_a_solidworks_file():
+    from exchange.read import read_shape
+
+    names = [n for n, _ in read_shape(CORPUS / "openamr__MMP.05.00.00.000_Support_assembly.STEP").solids]
+    assert len(names) == 6 and len(set(names)) == 6
+    assert sum(n.startswith("Гайка клепальная М4") for n in names) == 5
