@@ -219,7 +219,8 @@ def _triangle(code, R, rc, a, cot, H, T, j, x, y):
                 cy = y - a * uy - rc * ny
                 zt = (dd - nx * cx - ny * cy) / nz + rc * nz - rc
         if _inside(T, j, cx, cy):
-            best = zt
+            # the disc's maximiser lies on the facet: being concave, nothing beats it
+            return zt
     e = _edge(code, R, rc, a, cot, x, y, T[j, _X0], T[j, _Y0], T[j, _Z0],
               T[j, _X1], T[j, _Y1], T[j, _Z1])
     if e > best:
