@@ -231,8 +231,9 @@ def cutting_lines(pieces, *, kerf, process, post, thickness, program_name):
     lines = []
     for line in emit(tp, post=post, arc_fit=False, program_name=program_name):
         lines.append(line)
-        if delay > 0 and line.split("(")[0].strip().startswith(("M3", "M4")) or (
-                delay > 0 and " M3" in line.split("(")[0]):
+        words = line.split("(")[0].split()
+        if delay > 0 and ("M3" in words or "M4" in words):
+            # pierce: let the beam/arc go through before moving
             lines.append(f"G4 P{delay:g}")
     return lines, tp
 

@@ -48,7 +48,8 @@ class Process(enum.Enum):
 class CutSettings:
     """Heights (mm), feeds (mm/min) and power for one process.
 
-    ``power`` goes out as the spindle word (laser power / torch on / router speed).
+    ``power`` goes out as the spindle word (laser power / torch on / router speed); a
+    negative value means M4, which GRBL's laser mode turns into power scaled with speed.
     ``pierce_delay`` (s) is written by the CLI as a dwell after each beam/torch start.
     """
 
@@ -64,7 +65,7 @@ class CutSettings:
 
 #: Defaults per process; the router cuts through a sheet of thickness T down to ``-(T + 0.5)``.
 SETTINGS = {
-    Process.LASER: CutSettings(feed=1500.0, plunge_feed=1500.0, power=1000.0, safe_z=0.0, pierce_z=0.0,
+    Process.LASER: CutSettings(feed=1500.0, plunge_feed=1500.0, power=-1000.0, safe_z=0.0, pierce_z=0.0,
                                cut_z=0.0, lead=2.0, pierce_delay=0.2),
     Process.PLASMA: CutSettings(feed=2000.0, plunge_feed=500.0, power=1.0, safe_z=10.0, pierce_z=3.8,
                                 cut_z=1.5, lead=4.0, pierce_delay=0.5),
@@ -191,7 +192,8 @@ def cutting_toolpath(contours, *, process="laser", thickness: float = 0.0,
     proc = Process.parse(process)
     s = settings or SETTINGS[proc]
     cut_z = -(thickness + 0.5) if proc is Process.ROUTER else s.cut_z
-    b = ToolpathBuilder((0.0, 0.0, s.safe_z), tool=1)
+    # beams and torches need no tool change; the router's cutter is tool 1
+    b = ToolpathBuilder((0.0, 0.0, s.safe_z), tool=1 if proc is Process.ROUTER else 0)
     n_inner = 0
     for role, c in contours:
         if role == "inner":
