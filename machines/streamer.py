@@ -402,14 +402,19 @@ class Streamer:
         self.log.add("tx", f"0x{b[0]:02x}", kind="realtime")
 
     def _send_line(self, pl: ProgramLine) -> None:
+        """Write one line; record it only once the write went through.
+
+        Called with ``self._cond`` held, so the reader cannot take the answer before the
+        line is on the in-flight list.
+        """
         data = pl.text.encode("ascii") + b"\n"
+        with self._write_lock:
+            self.port.write(data)
         if pl is self._banner_after:
             self._expect_banner += 1
         self._inflight.append(_InFlight(pl, time.monotonic()))
         self._inflight_bytes += pl.nbytes
         self.log.add("tx", pl.text, line=pl.line_no, kind="line")
-        with self._write_lock:
-            self.port.write(data)
 
     def _check_lost_ack(self, now: float) -> None:
         """A live controller that has run everything while lines wait for answers lost an ``ok``.
