@@ -76,7 +76,7 @@ def run_simulation(program, *, cutter, part=None, stock=None, stock_margin=None,
     from cam.sim import simulate
     from cam.sim.compare import compare
     from cam.sim.safety import check_safety
-    from cam.toolpath import Toolpath
+    from cam.sim.sweep import start_above
 
     program = Path(program)
     t0 = time.perf_counter()
@@ -110,13 +110,8 @@ def run_simulation(program, *, cutter, part=None, stock=None, stock_margin=None,
         raise InvalidInput("give --part or --stock: the stock box is not known")
     if resolution is None:
         resolution = max(box[3] - box[0], box[4] - box[1]) / DEFAULT_CELLS
-    # Where the tool is before the program starts is unknown: assume above the stock, over
-    # the first move's end, so that the first move cannot fake a rapid through material.
-    first = tp.end[0]
-    start = (first[0], first[1], max(first[2], box[5] + 1.0))
-    tp = Toolpath.from_arrays(start, tp.end, tp.kind, tp.feed, tp.centre, plane=tp.plane,
-                              tool=tp.tool, spindle=tp.spindle, source_line=tp.source_line,
-                              ops=tp.ops)
+    # The tool's position before the program is unknown: assume above the stock.
+    tp = start_above(tp, box[5])
     t1 = time.perf_counter()
     hmap = simulate(tp, cutter, box, resolution=resolution)
     t_sim = time.perf_counter() - t1

@@ -38,7 +38,7 @@ from cam.errors import InvalidInput
 from cam.sim.heightmap import HeightMap
 from cam.toolpath import Toolpath
 
-__all__ = ["simulate", "sweep_segments"]
+__all__ = ["simulate", "sweep_segments", "start_above"]
 
 log = logging.getLogger(__name__)
 
@@ -405,3 +405,18 @@ def simulate(toolpath: Toolpath, cutter: Cutter, stock, *, resolution: float | N
     hmap.move_removed = sweep_segments(hmap, starts, ends, cutter, owner=owner, n_owner=n)
     log.debug("simulated %d moves (%d segments) on %d x %d cells", n, len(ends), hmap.nx, hmap.ny)
     return hmap
+
+
+def start_above(toolpath: Toolpath, z: float, *, clearance: float = 1.0) -> Toolpath:
+    """The same path starting straight above its first end point, at least ``clearance`` over ``z``.
+
+    Where the tool is before a G-code program starts is unknown (the reader assumes the
+    origin); simulating from there would drag the tool through the stock on the first move.
+    """
+    if len(toolpath) == 0:
+        return toolpath
+    first = toolpath.end[0]
+    start = (first[0], first[1], max(first[2], float(z) + clearance))
+    return Toolpath.from_arrays(start, toolpath.end, toolpath.kind, toolpath.feed, toolpath.centre,
+                                plane=toolpath.plane, tool=toolpath.tool, spindle=toolpath.spindle,
+                                source_line=toolpath.source_line, ops=toolpath.ops)
