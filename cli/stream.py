@@ -121,6 +121,12 @@ def command(ctx, file, url, baud, protocol, on_error, timeout, check, from_line,
     from machines.resume import resume_plan
     from machines.streamer import Streamer, StreamLog, prepare_program
 
+    if json_log:
+        from pathlib import Path
+
+        parent = Path(json_log).parent
+        if not parent.is_dir():
+            raise click.BadParameter(f"folder {str(parent)!r} does not exist", param_hint="--json-log")
     profile = load_profile(machine)
     try:
         with open(file, encoding="ascii", errors="strict", newline=None) as fh:

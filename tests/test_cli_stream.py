@@ -120,6 +120,7 @@ def test_usage_errors_exit_2(nc):
     assert main(["stream", str(nc)]) == 2                               # --port missing
     assert main(["stream", str(nc), "--port", "grblsim://", "--protocol", "xmodem"]) == 2
     assert main(["stream", str(nc), "--port", "grblsim://", "--safe-z", "5"]) == 2
+    assert main(["stream", str(nc), "--port", "grblsim://", "--json-log", str(nc.parent / "no" / "l.json")]) == 2
 
 
 def test_check_then_run_logs_both_phases_once_each(nc, tmp_path, capsys):
