@@ -29,7 +29,7 @@ def _check(tp, cutter=Flat(6), **kw):
 
 
 def test_rapid_through_the_stock_is_flagged_with_depth_and_line():
-    tp = _tp(lambda b: (b.rapid_to((5, 5, 2)), b.rapid_to((5, 15, -1.5)), b.rapid_to((40, 15, -1.5))))
+    tp = _tp(lambda b: (b.rapid_to((5, 5, 2)), b.rapid_to((5, 15.125, -1.5)), b.rapid_to((40, 15.125, -1.5))))
     issues = _check(tp, Ball(6))
     kinds = [(i.kind, i.line) for i in issues]
     assert kinds == [("rapid_cut", 11), ("rapid_cut", 12)]
