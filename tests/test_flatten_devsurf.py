@@ -179,3 +179,31 @@ def test_cli_develop_errors(tmp_path):
     bad.write_text("x")
     assert main(["develop", str(bad)]) == 1
     assert CliRunner().invoke(__import__("cli.main").main.cli, ["develop", "--help"]).exit_code == 0
+
+
+def test_cli_develop_from_step_curves(tmp_path):
+    """Curves from a STEP file (OCP wires): two arcs of a cone frustum."""
+    from build123d import CenterArc, Compound, Pos, export_step
+
+    from cli.main import cli
+
+    a = CenterArc((0, 0), 10, 0, 180)
+    b = Pos(0, 0, 20) * CenterArc((0, 0), 4, 0, 180)
+    path = tmp_path / "arcs.step"
+    export_step(Compound([a, b]), str(path))
+    r = CliRunner().invoke(cli, ["develop", str(path), "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    sin_a = 6 / math.hypot(20, 6)
+    area = 0.5 * math.pi * sin_a * ((10 / sin_a) ** 2 - (4 / sin_a) ** 2)
+    assert rep["curves"] == 2 and rep["area_flat"] == pytest.approx(area, rel=1e-3)
+
+
+def test_demo_step_writes_the_blank(tmp_path):
+    from cli.main import cli
+
+    r = CliRunner().invoke(cli, ["demo", "--out", str(tmp_path), "--only", "flatten"])
+    assert r.exit_code == 0, r.output
+    for name in ("bracket_flat.dxf", "bracket_flat.svg", "bracket_flat.png", "bracket_blank.nc"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert "93.048" in r.output

@@ -52,7 +52,7 @@ class Curve:
         if len(p) < 2:
             raise InvalidInput("curve has zero length")
         u = np.concatenate([[0.0], np.cumsum(step)]) / step.sum()
-        sp = CubicSpline(u, p, bc_type="natural") if len(p) > 2 else None
+        sp = CubicSpline(u, p) if len(p) > 2 else None
         if sp is None:
             d = p[1] - p[0]
             return cls(lambda s: p[0] + np.asarray(s, float)[:, None] * d,
@@ -165,7 +165,8 @@ def develop(c1, c2, *, n: int = 101, scan: int = 400) -> DevSurf:
             # both curves in one plane: every ruling is coplanar; keep the parameters in step
             roots = [s]
         else:
-            roots = [float(tg[k]) for k in np.nonzero(fn == 0.0)[0]]
+            # roots on grid points (often the curves' ends) may not change sign between samples
+            roots = [float(tg[k]) for k in np.nonzero(np.abs(fn) < 1e-10)[0]]
             sign = np.nonzero(np.sign(fn[:-1]) * np.sign(fn[1:]) < 0)[0]
 
             def g(t, i=i):
