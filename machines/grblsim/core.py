@@ -406,6 +406,16 @@ class GrblSim:
         if self.hung:
             return
         cap = self.rx_size - 1
+        if not self.critical and len(self._ring) + len(data) <= cap and not _RT_RE.search(data):
+            # the common case in one go: no real-time byte, room for all of it
+            self._ring += data
+            eols = data.count(b"\n") + data.count(b"\r")
+            if eols:
+                self._eols += eols
+                self._wake = -math.inf
+            if len(self._ring) > self.stats.max_ring:
+                self.stats.max_ring = len(self._ring)
+            return
         for b in data:
             if b in _RT_SET:
                 self._realtime(b, now)
@@ -1102,6 +1112,8 @@ class GrblSim:
         if length < 1e-9:
             return None
         unit = tuple(x / length for x in d)
+        if self.instant:     # moves take no time: speeds and accelerations are never used
+            return Block(tuple(start), tuple(target), length, unit, 1.0, 1.0, self.gline, rapid=rapid)
         st = self.settings
         key = (st[110], st[111], st[112], st[120], st[121], st[122])
         if self._limits_key != key:
@@ -1130,5 +1142,6 @@ class GrblSim:
 
 _FAST_RE = re.compile(r"(G0?[01](?![\d.]))?((?:[XYZ][-+]?(?:\d+\.?\d*|\.\d+))+)(F(?:\d+\.?\d*|\.\d+))?")
 _AXIS_RE = re.compile(r"([XYZ])([-+]?(?:\d+\.?\d*|\.\d+))")
+_RT_RE = re.compile(rb"[?!~\x18\x80-\xff]")
 _RT_SET = frozenset({_RT["status"], _RT["soft_reset"], _RT["feed_hold"], _RT["cycle_start"]}
                     | set(range(0x80, 0x100)))

@@ -119,7 +119,7 @@ class Planner:
     def add(self, block: Block, now: float) -> None:
         if len(self.blocks) >= self.depth:
             raise RuntimeError("planner full")
-        prev = self.blocks[-1] if self.blocks else None
+        prev = self.blocks[-1] if self.blocks and not self.instant else None
         if prev is not None:
             block.max_junction = self._junction_limit(prev, block)
         else:
