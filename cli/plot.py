@@ -337,8 +337,8 @@ def deviation_colormap(tolerance: float, gouge_max: float, leftover_max: float):
     stops = [(0.0, (0.45, 0.0, 0.0)), (lo, (1.0, 0.45, 0.4)), (lo + 1e-6, (0.55, 0.85, 0.45)),
              (0.5, (0.3, 0.75, 0.3)), (hi - 1e-6, (0.55, 0.85, 0.45)), (hi, (0.55, 0.75, 1.0)),
              (1.0, (0.0, 0.1, 0.55))]
-    cmap = LinearSegmentedColormap.from_list("chipload_deviation", stops, N=4096)
-    cmap.set_bad((0.8, 0.8, 0.8))
+    cmap = LinearSegmentedColormap.from_list("chipload_deviation", stops, N=4096).with_extremes(
+        bad=(0.8, 0.8, 0.8))
     return cmap, TwoSlopeNorm(vcenter=0.0, vmin=-gmax, vmax=lmax)
 
 
@@ -406,8 +406,7 @@ def plot_heightmap(png, z, *, extent, deviation=None, tolerance=None, toolpath=N
         cmap, norm = deviation_colormap(tol, gmax, lmax)
         values, label = dev, "stock − part (mm): red gouge, green within ±tol, blue leftover"
     else:
-        cmap = colormaps["viridis"].copy()
-        cmap.set_bad((0.8, 0.8, 0.8))
+        cmap = colormaps["viridis"].with_extremes(bad=(0.8, 0.8, 0.8))
         lo, hi = (float(np.nanmin(z)), float(np.nanmax(z))) if np.any(finite) else (0.0, 1.0)
         norm = Normalize(lo, hi if hi > lo else lo + 1.0)
         values, label = z, "height Z (mm)"
