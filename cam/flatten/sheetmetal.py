@@ -29,6 +29,7 @@ import numpy as np
 from cam.contour import Contour
 from cam.errors import FlattenError, InvalidInput
 from cam.flatten import unroll
+from cam import tolerances
 from cam.tolerances import CHAIN_GAP
 
 log = logging.getLogger(__name__)
@@ -517,6 +518,13 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
             pts = []
             for u in w:
                 xy = unroll.apply_rigid(maps[fi](u.uv), *rigid[fi])
+                if tolerances.STRICT and f.kind == "plane":
+                    # planes unroll rigidly: every sampled chord keeps its 3D length
+                    l2 = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+                    l3 = np.linalg.norm(np.diff(u.xyz, axis=0), axis=1)
+                    if np.abs(l2 - l3).max(initial=0.0) > 1e-6 * max(1.0, float(l3.sum())):
+                        raise FlattenError(f"strict check: face {fi} edge {u.edge} changes length in the flat "
+                                           f"({l3.sum():.6f} -> {l2.sum():.6f} mm)")
                 pts.append(xy)
                 e = model.edges[u.edge]
                 inside = len(e.faces) == 2 and all(x in skin for x in e.faces) and u.edge in links
