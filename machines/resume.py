@@ -26,6 +26,36 @@ from machines.streamer import ProgramLine, prepare_program
 
 MM_PER_INCH = 25.4
 _MOTION_WORD = re.compile(r"G0*[0-3](?![\d.])")
+_TLO_RE = re.compile(r"G43\.1(?:[^G]*?)Z([-+]?(?:\d+\.?\d*|\.\d+))|G49(?![\d.])")
+_G92_RE = re.compile(r"G92(?![\d.]|\.1)")
+
+
+def _tool_length_offset(lines, prog, units: int, path) -> str | None:
+    """The G43.1/G49 line that restores the tool length offset in force (GRBL resets it).
+
+    Raises ProgramRejected for G92 offsets, which a reset clears and a resume cannot
+    rebuild safely from the program alone.
+    """
+    from machines.streamer import clean_line
+
+    last = None
+    for i, raw in enumerate(lines):
+        text = clean_line(raw)
+        if _G92_RE.search(text):
+            raise ProgramRejected("the program sets a G92 offset before the resume point; a reset clears "
+                                  "it and it cannot be rebuilt safely", line=i + 1, path=path)
+        for m in _TLO_RE.finditer(text):
+            last = (i, m)
+    if last is None:
+        return None
+    i, m = last
+    if m.group(0).startswith("G49"):
+        return "G49"
+    value = float(m.group(1))
+    then = prog.state_before(i + 1).units      # units in force where the offset was written
+    if then != units:
+        value = value * MM_PER_INCH if then == 20 else value / MM_PER_INCH
+    return f"G43.1 Z{value:.4f}" if units == 20 else f"G43.1 Z{value:.3f}"
 
 
 @dataclass(frozen=True)
@@ -104,6 +134,7 @@ def resume_plan(lines: list[str], from_line: int, *, safe_z: float | None = None
     pos = [float(v) for v in st.position]
     if not all(math.isfinite(v) for v in pos):
         raise ProgramRejected(f"the position before line {from_line} is not known", path=path)
+    tlo = _tool_length_offset(lines[:from_line - 1], prog, st.units, path)
     tp = prog.toolpath
     zs = [pos[2]]
     if len(tp.end):
@@ -117,8 +148,10 @@ def resume_plan(lines: list[str], from_line: int, *, safe_z: float | None = None
     def f(v: float) -> str:
         return f"{v * scale:.4f}" if inch else f"{v:.3f}"
 
-    pre = [f"G{st.units} G{st.plane} G90 {st.wcs} G94",
-           f"G0 Z{f(z_safe)}",
+    pre = [f"G{st.units} G{st.plane} G90 {st.wcs} G94"]
+    if tlo is not None:
+        pre.append(tlo)
+    pre += [f"G0 Z{f(z_safe)}",
            f"G0 X{f(pos[0])} Y{f(pos[1])}"]
     if st.spindle in ("M3", "M4"):
         pre.append(f"{st.spindle} S{st.rpm:g}")

@@ -50,6 +50,7 @@ def test_from_line_1_sends_everything_without_preamble():
     (BASE, 11, {"safe_z": -5}, "below the resume height"),
     (["G21", "G59.1", "G0 X1", "G0 X2"], 4, {}, "work offset"),
     (["G21", "G1 X1 Y", "G0 X2"], 3, {}, "cannot rebuild"),
+    (["G21", "G92 X0 Y0", "G1 X1 F100", "G1 X2"], 4, {}, "G92"),
 ])
 def test_cannot_resume(lines, n, kw, msg):
     with pytest.raises(ProgramRejected, match=msg):
@@ -60,3 +61,14 @@ def test_safe_z_override_and_no_spindle():
     lines = ["G21 G90", "G0 Z3", "G1 Z-1 F100", "G1 X4", "G1 X8"]
     plan = resume_plan(lines, 5, safe_z=25)
     assert plan.preamble[1] == "G0Z25.000" and "M5" in plan.preamble and "M9" in plan.preamble
+
+
+def test_tool_length_offset_restored():
+    lines = ["G21 G90", "G43.1 Z-2.5", "G0 Z5", "G1 Z0 F100", "G1 X1", "G1 X2"]
+    assert "G43.1Z-2.500" in resume_plan(lines, 6).preamble
+    lines = ["G20 G90", "G43.1 Z0.1", "G21", "G0 Z5", "G1 Z0 F100", "G1 X1", "G1 X2"]
+    assert "G43.1Z2.540" in resume_plan(lines, 7).preamble          # written in inch, resumed in mm
+    lines = ["G21 G90", "G43.1 Z-2.5", "G49", "G0 Z5", "G1 Z0 F100", "G1 X1", "G1 X2"]
+    assert "G49" in resume_plan(lines, 7).preamble
+    assert not any("G43" in p or "G49" in p for p in resume_plan(BASE, 11).preamble)
+    assert resume_plan(["G21", "G92.1", "G0 Z1", "G1 Z0 F10", "G1 X1"], 5).preamble   # G92.1 is fine
