@@ -4,7 +4,8 @@
 (:func:`cam.gcode.reader.read_gcode`) and produces the lines that put a freshly reset GRBL
 controller where the program was before line N:
 
-1. units, plane, absolute distance, work offset, feed mode (``G21 G17 G90 G54 G94``);
+1. units, plane, absolute distance, work offset, feed mode (``G21 G17 G90 G54 G94``), and
+   the tool length offset (``G43.1 Z..``) when one is in force;
 2. retract to a safe Z (the highest Z the program reached before line N, or ``safe_z``);
 3. rapid over the resume point (X, Y of the position before line N);
 4. spindle (``M3 S..`` plus a dwell to spin up) and coolant;
@@ -13,7 +14,9 @@ controller where the program was before line N:
    (prefixed to line N when that line has no motion word of its own, because GRBL rejects
    a lone ``G2``/``G3``).
 
-The remainder, lines N..end, is then sent unchanged.
+The remainder, lines N..end, is then sent unchanged. Work offsets G54..G59 live in the
+controller's EEPROM and survive a reset; G92 offsets do not, so a program that sets one
+before line N is refused.
 """
 from __future__ import annotations
 
