@@ -371,3 +371,13 @@ def test_wco_sent_when_it_changes():
     talk(sim, b"G10 L2 P1 X4\n")
     st = P.parse_line(talk(sim, b"?")[0])
     assert st.wco == (4.0, 0.0, 0.0)
+
+
+def test_gcode_accepted_after_a_jog_finishes():
+    sim = fresh()
+    assert talk(sim, b"$J=G91 X2 F500\n") == ["ok"]          # instant: the jog is over at once
+    assert talk(sim, b"G0 X1\n") == ["ok"]
+    sim = fresh("timing=real")
+    talk(sim, b"$J=G91 X1 F500\n")
+    assert talk(sim, b"G0 X1\n", 0.1) == ["error:9"]          # still jogging
+    assert talk(sim, b"G0 X1\n", 5.0) == ["ok"]

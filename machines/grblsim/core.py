@@ -347,10 +347,7 @@ class GrblSim:
     def status_report(self, now: float) -> str:
         """The ``<...>`` report GRBL would print now."""
         mpos = self._current_pos(now)
-        if self.state in ("Idle", "Run"):
-            self.state = "Run" if not self.planner.empty else "Idle"
-        if self.state == "Jog" and self.planner.empty:
-            self.state = "Idle"
+        self._refresh_state()
         state = self.state
         if self.state == "Hold":
             sub = 0 if (now >= self._hold_stop or self.instant or self.planner.empty) else 1
@@ -608,6 +605,7 @@ class GrblSim:
             self._fired.add("alarm")
             self._alarm(self.opt.alarm_code, now)
             return
+        self._refresh_state()
         if self.state == "Alarm" or self.state == "Jog":
             self._respond(9, now, True)
             return
@@ -677,11 +675,15 @@ class GrblSim:
             self.stats.eeprom_violations += 1
             log.debug("grblsim: bytes arrived during an EEPROM write")
 
-    def _system(self, text: str, now: float) -> int | None:
+    def _refresh_state(self) -> None:
+        """Idle/Run/Jog follow the planner: a finished jog or job is Idle again."""
         if self.state in ("Idle", "Run"):
             self.state = "Run" if not self.planner.empty else "Idle"
-        if self.state == "Jog" and self.planner.empty:
+        elif self.state == "Jog" and self.planner.empty and self._pending is None:
             self.state = "Idle"
+
+    def _system(self, text: str, now: float) -> int | None:
+        self._refresh_state()
         st = self.state
         idle_like = st in ("Idle", "Alarm", "Check")
         if text == "$":
