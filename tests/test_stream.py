@@ -324,3 +324,15 @@ def test_long_dwell_is_not_a_lost_ok():
     lines = ["G21", "G4 P1.2", "G0 X1"]
     res, err, log, sim, _ = run("grblsim://?timing=real", lines, timeout=0.3, protocol="send-response")
     assert err is None and res.lines_acked == 3 and res.seconds >= 1.2
+
+
+def test_overcounting_streamer_would_overflow_the_simulator():
+    """The strict-mode check can fail: a streamer that believes in a 256-byte buffer overflows it."""
+    port = open_port("grblsim://?strict=1")
+    sim = last_simulator()
+    connect(port, url="sim")
+    st = Streamer(port, rx_bytes=256, timeout=0.5, wait_idle=False)
+    with pytest.raises(E.MachineError):
+        st.stream(prepare_program(short_moves(400)))
+    port.close()
+    assert sim.stats.overflows > 0 and sim.stats.overflow_events
