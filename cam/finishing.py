@@ -180,34 +180,41 @@ class _Pass:
         t = np.linspace(0.0, 1.0, n)
         z = self.idx.drop(p0 + t[:, None] * (p1 - p0), floor=_NONE)
         min_dt = self.min_step / max(L, 1e-12)
-        for _ in range(12):
-            ok = (z[:-1] > _NONE) & (z[1:] > _NONE)
+        done = np.zeros(len(t), dtype=bool)  # done[i]: segment i..i+1 needs no more probes
+        for _ in range(16):
+            hit = z > _NONE
             gap = np.diff(t)
-            cand = ok & (gap > 2.0 * min_dt)
+            # segments between two contacts are checked against their chord; a segment
+            # with contact at one end only holds the silhouette's edge and is bisected
+            cand = (hit[:-1] | hit[1:]) & ~done[:-1] & (gap > 2.0 * min_dt)
             if not cand.any():
                 break
-            ta = t[:-1][cand]
-            gc = gap[cand]
+            ci = np.flatnonzero(cand)
+            ta = t[ci]
+            gc = gap[ci]
             # the midpoint and both quarter points: one lone probe can sit right where a
             # kinked CL curve (contact jumping from one face to another) crosses its chord
             tq = np.concatenate([ta + 0.25 * gc, ta + 0.5 * gc, ta + 0.75 * gc])
             zq = self.idx.drop(p0 + tq[:, None] * (p1 - p0), floor=_NONE)
-            za = np.tile(z[:-1][cand], 3)
-            zb = np.tile(z[1:][cand], 3)
+            za = np.tile(z[ci], 3)
+            zb = np.tile(z[ci + 1], 3)
             fr = np.repeat([0.25, 0.5, 0.75], len(ta))
             # distance of each probe from the chord in the vertical plane of the pass: on a
             # near-vertical stretch of the CL curve (a rim sliding off an edge) the vertical
             # deviation says nothing about how far the tool leaves the CL surface
             h = np.tile(gc, 3) * L
             dz = zb - za
-            dev = np.abs(zq - (za + fr * dz)) * h / np.sqrt(h * h + dz * dz)
-            bad = ((dev > 0.5 * self.tol) & (zq > _NONE)).reshape(3, -1).any(axis=0)
+            with np.errstate(invalid="ignore", over="ignore"):
+                dev = np.abs(zq - (za + fr * dz)) * h / np.sqrt(h * h + dz * dz)
+            both = (za > _NONE) & (zb > _NONE) & (zq > _NONE)
+            bad = (~both | (dev > 0.5 * self.tol)).reshape(3, -1).any(axis=0)
+            done[ci[~bad]] = True
             add = np.tile(bad, 3)
-            tm, zm = tq, zq
-            t = np.concatenate([t, tm[add]])
-            z = np.concatenate([z, zm[add]])
+            t = np.concatenate([t, tq[add]])
+            z = np.concatenate([z, zq[add]])
+            done = np.concatenate([done, np.zeros(int(add.sum()), dtype=bool)])
             o = np.argsort(t, kind="stable")
-            t, z = t[o], z[o]
+            t, z, done = t[o], z[o], done[o]
         xy = p0 + t[:, None] * (p1 - p0)
         good = z > _NONE
         if self.poly is not None:
