@@ -121,9 +121,11 @@ def _surface(part_shape, model, *, method, max_strain, force):
             loops = [np.concatenate([fn(u.uv)[:-1] for u in w]) for w in f.wires]
             strain = 0.0
             tri2 = val = None
-        elif f.ruled is not None:
-            # ruled face: unfold along its rulings (a generic triangulation of a developable
-            # surface is not developable), carry the trims through the strip
+        elif f.ruled is not None and cls == "developable":
+            # developable ruled face: unfold along its rulings (a generic triangulation of a
+            # developable surface is not developable), carry the trims through the strip. A
+            # twisted one goes to the mesh flattening below: a one-triangle-wide strip always
+            # lies flat and would hide the twist.
             r = f.ruled
             strip = unroll.unfold_strip(r["a"], r["b"])
             loops = [np.concatenate([unroll.ruled_uv(strip, r["params"], r["lo"], r["hi"], u.uv,
@@ -132,6 +134,19 @@ def _surface(part_shape, model, *, method, max_strain, force):
             worst = max(worst, strain)
             tri2 = strip.points[strip.triangles]
             val = np.repeat(np.abs(strip.diag_strain), 2)
+        elif f.ruled is not None:
+            # twisted ruled face: flatten a grid with vertices along the rulings
+            r = f.ruled
+            sub = slice(None, None, max(1, (len(r["params"]) - 1) // 64))
+            a3, b3, prm = r["a"][sub], r["b"][sub], r["params"][sub]
+            v, fc = unroll.ruled_grid(a3, b3)
+            res = flatten_mesh(v, fc, method=method, max_strain=None)
+            g = res.uv.reshape(len(a3), -1, 2)
+            loops = [np.concatenate([unroll.grid_uv(g, prm, r["lo"], r["hi"], u.uv, axis=r["axis"])[:-1]
+                                     for u in w]) for w in f.wires]
+            strain = res.report.max_strain
+            worst = max(worst, strain)
+            tri2, val = res.triangles_2d, res.report.strain
         else:
             if meshes is None:
                 meshes = face_meshes(part_shape, [g.index for g in model.faces

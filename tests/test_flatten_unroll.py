@@ -263,10 +263,44 @@ def test_ruled_bspline_general_cone_unrolls_along_rulings(tmp_path):
     assert res.pieces[0].outline.length == pytest.approx(l3, rel=1e-5)
 
 
-def test_twisted_ruled_bspline_reports_strain(tmp_path):
+def _hyperboloid_brep(tmp_path, twist_deg, r=20.0, h=40.0):
+    """Ruled B-spline surface between a half circle and the same half circle lifted by h and
+    turned by ``twist_deg`` about the axis: a piece of a hyperboloid of one sheet (B-splines,
+    because OCCT turns a ruled loft between two circles into a cylinder)."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeWire
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_ThruSections
+    from OCP.BRepTools import BRepTools
+    from OCP.Geom import Geom_Circle, Geom_TrimmedCurve
+    from OCP.GeomConvert import GeomConvert
+    from OCP.gp import gp_Ax2, gp_Circ, gp_Dir, gp_Pnt
+
+    ts = BRepOffsetAPI_ThruSections(False, True)
+    for z, a in ((0.0, 0.0), (h, math.radians(twist_deg))):
+        ax = gp_Ax2(gp_Pnt(0, 0, z), gp_Dir(0, 0, 1), gp_Dir(math.cos(a), math.sin(a), 0))
+        arc = Geom_TrimmedCurve(Geom_Circle(gp_Circ(ax, r)), 0.0, math.pi)
+        bs = GeomConvert.CurveToBSplineCurve_s(arc)
+        ts.AddWire(BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(bs).Edge()).Wire())
+    ts.Build()
+    path = tmp_path / f"hyperboloid{twist_deg:g}.brep"
+    BRepTools.Write_s(ts.Shape(), str(path))
+    return path
+
+
+def test_60_degree_hyperboloid_from_occt_is_refused_unless_forced(tmp_path):
+    from cam.errors import FlattenError
     from cli.flatten import flatten_file
 
-    path = _general_cone_brep(tmp_path, twist=True)
-    res = flatten_file(path, max_strain=None)
+    path = _hyperboloid_brep(tmp_path, 60.0)
+    with pytest.raises(FlattenError, match="not developable"):
+        flatten_file(path, max_strain=0.005)
+    res = flatten_file(path, max_strain=0.005, force=True)
     assert res.report["faces"][0]["class"] == "not developable"
-    assert res.report["max_strain"] > 1e-6
+    assert res.report["max_strain"] > 10 * 0.005
+
+
+def test_slightly_twisted_hyperboloid_from_occt_has_small_strain(tmp_path):
+    from cli.flatten import flatten_file
+
+    res = flatten_file(_hyperboloid_brep(tmp_path, 1.0), max_strain=0.005)
+    assert 1e-7 < res.report["max_strain"] < 0.001  # a real twist, felt by the grid
+    assert res.report["faces"][0]["class"] == "not developable"

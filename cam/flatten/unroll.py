@@ -22,7 +22,7 @@ import numpy as np
 from cam.errors import InvalidInput
 
 __all__ = ["plane_uv", "cylinder_uv", "cone_uv", "unfold_strip", "StripUnfold", "rigid_fit_2d",
-           "apply_rigid", "ruled_uv"]
+           "apply_rigid", "ruled_uv", "ruled_grid", "grid_uv"]
 
 
 def _uv(uv) -> np.ndarray:
@@ -209,3 +209,39 @@ def ruled_uv(strip: StripUnfold, params, lo: float, hi: float, uv, *, axis: int)
     b = (1 - f) * strip.b[i] + f * strip.b[i + 1]
     w = ((r - lo) / (hi - lo))[:, None]
     return (1 - w) * a + w * b
+
+
+def ruled_grid(a3, b3, m: int = 17) -> tuple[np.ndarray, np.ndarray]:
+    """Grid mesh of the ruled surface between (n, 3) polylines: m points along each ruling.
+
+    Returns vertices ((n * m), 3) and triangles (2 (n-1)(m-1), 3) indexing ``i * m + j`` (ruling
+    i, fraction j / (m - 1) from ``a`` to ``b``). Unlike a one-triangle-wide strip, the
+    interior vertices let a mesh flattening feel the twist of a non-developable ruled surface.
+    """
+    a3, b3 = np.asarray(a3, float), np.asarray(b3, float)
+    n = len(a3)
+    w = np.linspace(0.0, 1.0, m)
+    V = (a3[:, None] * (1 - w)[None, :, None] + b3[:, None] * w[None, :, None]).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(m - 1), indexing="ij")
+    p = (i * m + j).ravel()
+    q = p + m
+    F = np.concatenate([np.stack([p, q, p + 1], 1), np.stack([p + 1, q, q + 1], 1)])
+    return V, F.astype(np.int64)
+
+
+def grid_uv(grid_xy, params, lo: float, hi: float, uv, *, axis: int) -> np.ndarray:
+    """Map ruled-face parameters into a flattened :func:`ruled_grid` ((n, m, 2) positions) by
+    bilinear interpolation between rulings and along them."""
+    g = np.asarray(grid_xy, float)
+    n, m = g.shape[:2]
+    uv = _uv(uv)
+    q = uv[:, 1] if axis == 0 else uv[:, 0]
+    r = uv[:, 0] if axis == 0 else uv[:, 1]
+    k = np.interp(q, np.asarray(params, float), np.arange(n, dtype=float))
+    i = np.clip(np.floor(k).astype(int), 0, n - 2)
+    fi = (k - i)[:, None]
+    wr = np.clip((r - lo) / (hi - lo), 0.0, 1.0) * (m - 1)
+    j = np.clip(np.floor(wr).astype(int), 0, m - 2)
+    fj = (wr - j)[:, None]
+    return ((1 - fi) * (1 - fj) * g[i, j] + fi * (1 - fj) * g[i + 1, j]
+            + (1 - fi) * fj * g[i, j + 1] + fi * fj * g[i + 1, j + 1])
