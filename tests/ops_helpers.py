@@ -73,3 +73,30 @@ def vertical_plunges(tp: Toolpath, below_z: float) -> int:
     s, e = tp.starts, tp.end
     vert = (np.hypot(*(e[:, :2] - s[:, :2]).T) < 1e-9) & (e[:, 2] < s[:, 2] - 1e-9)
     return int(np.count_nonzero(vert & ~tp.is_rapid & (e[:, 2] < below_z - 1e-9)))
+
+
+def rapids_into_material(tp: Toolpath, top_z: float, radius: float) -> list:
+    """Indices of rapids that end below ``top_z`` where earlier feed moves had not cleared the
+    whole cutter disk down to that height (i.e. the rapid would cut)."""
+    lin = tp.linearize(1e-3)
+    bad = []
+    ang = np.linspace(0, 2 * np.pi, 25)[:-1]
+    disk = np.vstack([[0.0, 0.0], 0.97 * radius * np.c_[np.cos(ang), np.sin(ang)],
+                      0.5 * radius * np.c_[np.cos(ang), np.sin(ang)]])
+    for i in np.flatnonzero(lin.is_rapid & (lin.end[:, 2] < top_z - 1e-9)):
+        z = lin.end[i, 2]
+        prev = Toolpath.from_arrays(lin.start, lin.end[:i], lin.kind[:i], lin.feed[:i])
+        s, e = prev.starts, prev.end
+        keep = ~prev.is_rapid & (np.maximum(s[:, 2], e[:, 2]) <= z + 1e-9)
+        if not np.any(keep):
+            bad.append(int(i))
+            continue
+        s2, e2 = s[keep, :2], e[keep, :2]
+        n = np.maximum(1, np.ceil(np.hypot(*(e2 - s2).T) / (radius / 10))).astype(int)
+        owner = np.repeat(np.arange(len(s2)), n)
+        f = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+        trace = np.vstack([s2[owner] + (e2[owner] - s2[owner]) * f[:, None], e2[-1:]])
+        d, _ = cKDTree(trace).query(lin.end[i, :2] + disk)
+        if np.any(d > radius * 1.0 + radius / 20):
+            bad.append(int(i))
+    return bad

@@ -10,7 +10,8 @@ from cam.errors import InvalidInput
 from cam.offset import distance_to_contours
 from cam.ops import Feeds, pocket
 from cam.toolpath import Motion
-from ops_helpers import inside, raster, shapely_region, trace_at, uncovered, vertical_plunges
+from ops_helpers import (inside, rapids_into_material, raster, shapely_region, trace_at, uncovered,
+                         vertical_plunges)
 
 F = Feeds(feed=900, plunge=300, safe_z=30, clearance=1)
 _B = math.tan(math.pi / 8)
@@ -153,3 +154,12 @@ def test_cutter_too_big_and_low_safe_z():
 def test_ball_cutter_same_cl_rings():
     tp = pocket([circle((0, 0), 10)], Ball(4), top_z=0, final_z=-1, stepover=1, feeds=F)
     assert tp.end[:, 2].min() >= -1 - 1e-12
+
+
+@pytest.mark.parametrize("allowance", [0.0, 0.3])
+@pytest.mark.parametrize("pattern", ["offset", "zigzag"])
+def test_no_rapid_into_material(allowance, pattern):
+    cut = Flat(4)
+    tp = pocket(PRISMATIC, cut, top_z=25, final_z=17, stepover=1.6, stepdown=2, pattern=pattern,
+                finish_allowance=allowance, feeds=Feeds(safe_z=30))
+    assert rapids_into_material(tp, 25.0, cut.radius) == []

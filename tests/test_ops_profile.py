@@ -12,7 +12,7 @@ from cam.offset import distance_to_contours
 from cam.ops import Feeds, Tabs, profile
 from cam.ops.common import depth_levels
 from cam.toolpath import Motion
-from ops_helpers import trace_at, vertical_plunges
+from ops_helpers import rapids_into_material, trace_at, vertical_plunges
 
 F = Feeds(feed=900, plunge=300, safe_z=30, clearance=1)
 _B = math.tan(math.pi / 8)
@@ -181,3 +181,11 @@ def test_bad_options(kw, match):
 def test_cutter_does_not_fit_inside():
     with pytest.raises(InvalidInput, match="does not fit"):
         profile(circle((0, 0), 2), Flat(6), top_z=1, final_z=0, side="inside", feeds=F)
+
+
+@pytest.mark.parametrize("side", ["outside", "inside"])
+def test_no_rapid_into_material(side):
+    c = SHAPES["rounded"]
+    tp = profile(c, Flat(6), top_z=10, final_z=0, side=side, stepdown=3, finish_allowance=0.3,
+                 tabs=Tabs(3, 4, 1), lead_in=3, lead_out=3, feeds=F)
+    assert rapids_into_material(tp, 10.0, 3.0) == []
