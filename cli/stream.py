@@ -152,6 +152,7 @@ def command(ctx, file, url, baud, protocol, on_error, timeout, check, from_line,
     port = open_port(url, baudrate=baud)
     bar = _Progress(len(program), progress_enabled(ctx))
     res = None
+    done = False
     failure: MachineError | None = None
     try:
         info = connect(port, url=url, profile=profile, allow_alarm=allow_alarm, banner_timeout=connect_timeout,
@@ -182,6 +183,7 @@ def command(ctx, file, url, baud, protocol, on_error, timeout, check, from_line,
             bar = _Progress(len(program), bar.enabled)
             st.progress = bar
         res = st.stream(program)
+        done = True
     except MachineError as e:
         failure = e
         raise _with_resume(e, file, url, from_line) from None
@@ -192,7 +194,7 @@ def command(ctx, file, url, baud, protocol, on_error, timeout, check, from_line,
         except Exception:  # noqa: BLE001 - a lost port may fail to close; the fault is already reported
             pass
         if json_log:
-            meta["result"] = "ok" if failure is None else type(failure).__name__
+            meta["result"] = "ok" if done else type(failure).__name__ if failure else "interrupted"
             if failure is not None:
                 meta["error"] = str(failure)
                 meta["last_acked"] = getattr(failure, "last_acked", None)
