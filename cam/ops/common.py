@@ -168,29 +168,35 @@ class Walker:
         total = s1 - s0
         if total <= 0:
             return b
+        L = self.length
+        nseg = len(self.seglen)
+        if self.c.closed:
+            lap = math.floor(s0 / L)
+            i, t = self._locate(s0)
+        else:
+            lap = 0
+            s0, s1 = min(max(s0, 0.0), L), min(max(s1, 0.0), L)
+            i, t = self._locate(s0)
+        # walk segment by segment with an integer index, so long multi-lap walks always advance
         s = s0
         while s < s1 - 1e-12:
-            i, t = self._locate(s)
-            # remaining length on this segment, measured in unwrapped s
-            seg_rest = self.seglen[i] - t
-            if seg_rest <= 1e-12:
-                # exactly at a segment end: step onto the next segment
-                s += max(seg_rest, 0.0) + 1e-13
-                if not self.c.closed and s >= self.length:
-                    break
-                continue
-            step = min(seg_rest, s1 - s)
-            e = s + step
-            # exact at the end and never past either height (no move below a final depth)
-            ze = z1 if e >= s1 - 1e-12 else min(max(z0 + (z1 - z0) * (e - s0) / total, min(z0, z1)),
-                                                max(z0, z1))
-            i_end_t = t + step
-            p = self._point_on(i, i_end_t)
-            end = (p[0], p[1], ze)
-            if self.b[i] == 0:
-                b.line_to(end, feed)
-            else:
-                c = self.centre[i]
-                b.arc_to(end, (c[0], c[1], ze), cw=self.sw[i] < 0, feed=feed)
+            seg_end = lap * L + self.cum[i + 1]
+            e = min(seg_end, s1)
+            if e > s + 1e-12:
+                ze = z1 if e >= s1 - 1e-12 else min(max(z0 + (z1 - z0) * (e - s0) / total, min(z0, z1)),
+                                                    max(z0, z1))
+                p = self._point_on(i, e - lap * L - self.cum[i])
+                end = (p[0], p[1], ze)
+                if self.b[i] == 0:
+                    b.line_to(end, feed)
+                else:
+                    c = self.centre[i]
+                    b.arc_to(end, (c[0], c[1], ze), cw=self.sw[i] < 0, feed=feed)
             s = e
+            i += 1
+            if i >= nseg:
+                if not self.c.closed:
+                    break
+                i = 0
+                lap += 1
         return b
