@@ -191,6 +191,35 @@ def _surface(part_shape, model, *, method, max_strain, force):
     return pieces, rep
 
 
+def _mesh_file(shape, *, method, max_strain, force):
+    from cam.contour import Contour
+    from cam.flatten.meshflat import flatten_mesh, weld
+    from exchange.mesh import tessellate
+
+    import numpy as np
+
+    from cam.errors import FlattenError
+
+    tris, _ = tessellate(shape)
+    v, f = weld(tris)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    if not np.any(counts == 1):
+        raise FlattenError("the mesh is closed (no boundary edge): cut it open before flattening")
+    res = flatten_mesh(v, f, method=method, max_strain=max_strain, force=force)
+    loops = sorted((Contour.from_points(lp) for lp in _mesh_boundary(res.uv, res.faces) if len(lp) >= 3),
+                   key=lambda c: -c.area)
+    if not loops:
+        raise FlattenError("the flattened mesh has no closed boundary")
+    out = loops[0] if loops[0].is_ccw else loops[0].reversed()
+    piece = Piece(outline=out, inner=loops[1:], strain_tri=res.triangles_2d, strain_val=res.report.strain)
+    rep = {"mode": "mesh", "method": method, "max_strain": res.report.max_strain, "exact": False,
+           "faces": [{"face": 0, "class": "mesh", "area_3d": res.report.area_3d,
+                      "area_flat": res.report.area_flat, "max_strain": res.report.max_strain}],
+           "area_flat": out.area - sum(c.area for c in loops[1:])}
+    return [piece], rep
+
+
 def flatten_file(part, *, mode="auto", k=DEFAULT_K, convention="ansi", thickness=None, base=None,
                  method="arap", max_strain=DEFAULT_MAX_STRAIN, force=False) -> FlatResult:
     """Flatten a CAD file; shared by the command and the demo.
@@ -206,6 +235,16 @@ def flatten_file(part, *, mode="auto", k=DEFAULT_K, convention="ansi", thickness
     from exchange.sheet import estimate_thickness, sheet_model
 
     p = read_shape(part)
+    if p.format == "STL":
+        # a mesh has no faces to classify or unfold: flatten the triangles as one piece
+        if mode == "sheet":
+            raise FlattenError("an STL file is a mesh only; sheet-metal unfolding needs a B-rep "
+                               "(STEP, IGES, BREP)", path=str(part))
+        try:
+            pieces, rep = _mesh_file(p.shape, method=method, max_strain=max_strain, force=force)
+        except FlattenError as e:
+            raise FlattenError(str(e), path=str(part)) from e
+        return FlatResult(pieces=pieces, report={"file": str(part), **rep})
     model = sheet_model(p.shape, path=p.path)
     t = thickness if thickness is not None else estimate_thickness(model)
     report = {"file": str(part), "faces_total": len(model.faces)}

@@ -152,3 +152,25 @@ def test_closed_band_is_cut_along_its_seam(tmp_path):
     assert band[0]["area_3d"] == pytest.approx(2 * math.pi * 20 * 10, rel=1e-6)
     assert band[0]["area_flat"] == pytest.approx(band[0]["area_3d"], rel=0.05)
     assert 0.005 < band[0]["max_strain"] < 0.5
+
+
+def test_stl_meshes_flatten_and_closed_ones_are_refused(tmp_path, capsys):
+    from build123d import Box, Cylinder, Keep, Plane, export_stl, split
+
+    from cli.main import main
+
+    half = split(Cylinder(20, 50), Plane.XZ, keep=Keep.TOP)
+    face = next(f for f in half.faces() if f.geom_type.name == "CYLINDER")
+    open_mesh, closed = tmp_path / "half.stl", tmp_path / "box.stl"
+    export_stl(face, str(open_mesh), tolerance=0.01)
+    export_stl(Box(10, 20, 2), str(closed))
+    r = run(["flatten", str(open_mesh), "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    # the tessellated half cylinder is a polyhedral developable: flat to round-off
+    assert rep["mode"] == "mesh" and rep["max_strain"] < 1e-9
+    assert rep["area_flat"] == pytest.approx(rep["faces"][0]["area_3d"], rel=1e-9)
+    assert rep["area_flat"] == pytest.approx(20 * math.pi * 50, rel=1e-3)
+    assert main(["flatten", str(closed)]) == 1
+    assert "closed" in capsys.readouterr().err
+    assert main(["flatten", str(closed), "--mode", "sheet"]) == 1
