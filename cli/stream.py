@@ -47,7 +47,8 @@ class _Progress:
             left = el / done * (self.total - done)
             eta = f"{int(left // 60):02d}:{int(left % 60):02d}"
         elif done >= self.total:
-            eta = "00:00"
+            # every line is in the controller; the moves in its planner still have to run
+            eta = "finishing" if status is not None and status.state in ("Run", "Hold", "Jog") else "00:00"
         feed = f"F{status.feed:.0f}" if status is not None and status.feed is not None else "F-"
         state = status.full_state if status is not None else "?"
         text = f"line {done}/{self.total} {pct:5.1f}% {feed} {state} ETA {eta}"

@@ -634,6 +634,7 @@ class Streamer:
         """Poll status until ``pred(status)``; liveness: time out only when the controller is silent."""
         start = time.monotonic()
         seq0 = self._status_seq
+        next_progress = 0.0
         while True:
             now = time.monotonic()
             with self._cond:
@@ -648,6 +649,9 @@ class Streamer:
             self._maybe_poll(now)
             if not self._holding:
                 self._check_pause()
+                if self.progress is not None and self._result is not None and now >= next_progress:
+                    next_progress = now + 0.1      # the job still runs: keep feed and state current
+                    self.progress(len(self._acked), self._result.lines_total, self._status)
             with self._cond:
                 self._cond.wait(0.02)
 
