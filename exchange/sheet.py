@@ -279,6 +279,10 @@ def sheet_model(shape, *, chord: float = 1e-3, path: str = "") -> SheetModel:
     faces: list[FaceData] = []
     for fi in range(1, fmap.Extent() + 1):
         face = TopoDS.Face_s(fmap.FindKey(fi))
+        if BRep_Tool.Surface_s(face) is None:
+            # a mesh-only face (STL): OCCT's adaptor would dereference a null surface
+            raise ExchangeError(f"face {fi - 1} has no surface (a mesh only); flatten it as a mesh",
+                                path=path or None)
         surf = BRepAdaptor_Surface(face)
         kind = _KINDS.get(surf.GetType().name, "other")
         forward = face.Orientation() != TopAbs_REVERSED
