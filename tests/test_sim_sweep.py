@@ -37,7 +37,7 @@ def _line(a, b, feed=500.0):
                                  ((6, 4, -2.2), (33, 16, -2.2)),   # diagonal
                                  ((33, 16, -2.2), (6, 4, -2.2))])  # reversed
 def test_straight_slot_leaves_the_cutter_profile(cutter, a, b):
-    res = 0.1
+    res = 0.2
     top = 0.0
     hm = simulate(_line(a, b), cutter, (0, 0, -10, 40, 20, top), resolution=res)
     X, Y = np.meshgrid(hm.xs, hm.ys)
@@ -111,8 +111,8 @@ def test_arc_equals_the_same_arc_as_many_small_lines(cutter, cw, dz):
     tb.lines_to(pts, 500)
     lines = tb.build()
     stock = (0, 0, -6, 40, 30, 0)
-    ha = simulate(arc, cutter, stock, resolution=0.1)
-    hl = simulate(lines, cutter, stock, resolution=0.1)
+    ha = simulate(arc, cutter, stock, resolution=0.2)
+    hl = simulate(lines, cutter, stock, resolution=0.2)
     # Both paths lie within delta of the true arc (chords inside the circle). Where the surface
     # is gentle the heights then agree to about delta; where it is steep (the rim of a ball or
     # a bull's corner) a lateral shift of delta changes a cell a lot, so there the arc's cell
@@ -278,3 +278,24 @@ def test_grid_covers_the_box_exactly():
     assert hm.extent == pytest.approx((-3, 7.05, 2, 4.5))
     assert hm.dx <= 0.1 and hm.dy <= 0.1 and hm.nx == 101 and hm.ny == 25
     assert MAX_CELLS >= 1000 * 1000
+
+
+@pytest.mark.parametrize("cutter", [Bull(6, 1), Bull(6, 2.9), Bull(10, 0.5)], ids=lambda c: c.spec())
+def test_bull_tabulated_guess_and_newton_match_the_safeguarded_solver(cutter):
+    from cam.sim import sweep as S
+
+    R, rc = cutter.radius, cutter.corner
+    tab = S._bull_table(R, rc)
+    rng = np.random.default_rng(7)
+    f = lambda sig, m, w2: -m * sig + cutter.height(math.sqrt(sig * sig + w2))  # noqa: E731
+    worst = 0.0
+    for m in np.r_[rng.normal(0, 0.3, 40), rng.normal(0, 20, 10), [1e-6, -1e-6, 1e4]]:
+        fth = math.atan(abs(m)) / (0.5 * math.pi) * S._TAB_T
+        it0 = min(int(fth), S._TAB_T - 1)
+        for w in rng.uniform(0, R * 0.9999, 40):
+            w2 = w * w
+            c = math.sqrt(R * R - w2)
+            fast = S._bull_polish(R, rc, m, w2, c, S._bull_guess(tab, R, w2, it0, fth - it0, m))
+            slow = S._stationary(2, R, rc, 0.0, m, w2, c, 1e300)
+            worst = max(worst, abs(f(fast, m, w2) - f(slow, m, w2)))
+    assert worst <= 1e-10

@@ -125,8 +125,8 @@ def _stationary(code, R, rc, k, m, w2, c, guess):
 
 
 #: the bull's stationary points are tabulated over (|w| / R, atan|m|) and polished by Newton
-_TAB_W = 129
-_TAB_T = 128
+_TAB_W = 257
+_TAB_T = 256
 
 
 @njit(cache=True)
@@ -170,7 +170,8 @@ def _bull_polish(R, rc, m, w2, c, sig):
         new = sig - step
         if not (-c < new < c):
             break
-        if abs(step) <= 1e-11 * (1.0 + c):
+        # quadratic convergence: after a step of 1e-7 the error is ~1e-14 (times the curvature)
+        if abs(step) <= 1e-7 * (1.0 + c):
             return new
         sig = new
     return _stationary(2, R, rc, 0.0, m, w2, c, sig)
