@@ -146,3 +146,17 @@ def test_help_explains_every_option():
                 "--pattern", "--peck", "--depth", "--post", "--units", "--png", "--json", "--machine", "--up"):
         assert opt in r.output
     assert "default" in r.output.lower()
+
+
+def test_3d_raster_dispatch(tmp_path):
+    out = tmp_path / "ff.nc"
+    r = _run(["toolpath", str(EXAMPLES / "freeform.step"), "-o", str(out), "--op", "raster", "--tool", "ball:6",
+              "--stepover", "6", "--tolerance", "0.05", "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.output)
+    assert KEYS <= set(s) and any(o["name"].startswith("finish") for o in s["operations"])
+    tp = read_gcode(out.read_text()).toolpath
+    # the passes span the 60 x 60 part and stay above its bottom
+    cut = tp.end[~tp.is_rapid]
+    assert cut[:, 2].min() > 0.0 and cut[:, 2].max() <= 24.0 + 0.06
+    assert cut[:, 0].min() <= 0.5 and cut[:, 0].max() >= 59.5
