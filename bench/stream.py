@@ -92,12 +92,14 @@ def main(argv=None) -> int:
     print(f"{a.lines} lines of short moves, {sum(len(ln.replace(' ', '')) + 1 for ln in lines)} bytes; "
           f"link {a.baud} baud = {cap:.0f} bytes/s")
     rows = []
+    overflowed = False
     for name, fn in (("chipload char-count", lambda: chipload(url, lines, "char-count")),
                      ("chipload send-response", lambda: chipload(url, lines, "send-response")),
                      ("grbl stream.py char-count", lambda: grbl_stream_py(url, lines))):
         nbytes, secs, overflows = fn()
         rate = nbytes / secs
         rows.append((name, rate))
+        overflowed |= name.startswith("chipload") and overflows > 0
         print(f"{name:28s} {secs:7.2f} s  {rate:8.0f} bytes/s  {100 * rate / cap:5.1f}% of link  "
               f"overflows {overflows}")
     base = dict(rows)["grbl stream.py char-count"]
@@ -111,7 +113,10 @@ def main(argv=None) -> int:
                                            "char-count")
         print(f"planner-bound contrast (real timing, {n} lines, 500 mm/min, 10 mm/s^2): "
               f"{nbytes / secs:.0f} bytes/s = {100 * nbytes / secs / cap:.1f}% of link, overflows {overflows}")
-    return 0
+        overflowed |= overflows > 0
+    if overflowed:
+        print("FAIL: chipload's streamer overflowed the receive buffer")
+    return 1 if overflowed else 0
 
 
 if __name__ == "__main__":
