@@ -4,9 +4,9 @@ At height ``z`` the cutter's tip may go wherever the drop-cutter height is below
 waterline is the boundary of the region where it is not, i.e. where the cutter with its
 tip at ``z`` touches or cuts the mesh. We look at that region along X and Y fibres ``sampling``
 mm apart (the grid lines), with an exact contact test per fibre node (the drop-cutter kernel
-with highest-first early exit: ``drop >= z``), find each change along a fibre by bisection
-to ~1e-12 of the sampling step, and join the crossings cell by cell (marching squares; a
-saddle cell is decided by its centre). The fibre crossings are exact CL points on the
+with highest-first early exit: ``drop >= z``), find each change along a fibre to 1e-10 mm
+(regula falsi on the drop height, bisection across a silhouette), and join the crossings
+cell by cell (marching squares; a saddle cell is decided by its centre). The fibre crossings are exact CL points on the
 waterline; between them the loop is straight.
 
 Degenerate heights are not special: the contact test treats ``drop >= z - POINT`` as
@@ -23,7 +23,7 @@ from numba import njit, prange
 
 from cam import tolerances
 from cam.cutters import Cutter
-from cam.dropcutter import PARALLEL_MIN, MeshIndex, _touches
+from cam.dropcutter import PARALLEL_MIN, MeshIndex, _drop_one, _touches
 from cam.errors import InvalidInput
 
 __all__ = ["waterline"]
@@ -60,18 +60,61 @@ def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, 
         dx = step if edir[k] == 0 else 0.0
         dy = 0.0 if edir[k] == 0 else step
         in0 = B[i, j]
-        lo = 0.0
-        hi = 1.0
-        for _ in range(iters):
-            mid = 0.5 * (lo + hi)
-            t = _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
-                         x0 + mid * dx, y0 + mid * dy, z)
-            if t == in0:
-                lo = mid
-            else:
-                hi = mid
-        # the free end of the bracket: a tip position that does not cut
-        f = hi if in0 else lo
+        # f(s) = drop - z along the edge; the region is f >= 0. Where the drop height is
+        # finite at both nodes, f is continuous and the Illinois variant of regula falsi
+        # converges in a handful of probes; across a silhouette (drop = -inf outside) it
+        # is a jump, found by bisection of the contact test.
+        f0 = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                       x0, y0, -np.inf) - z
+        f1 = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                       x0 + dx, y0 + dy, -np.inf) - z
+        if in0:
+            st, ft, sf, ff = 0.0, f0, 1.0, f1
+        else:
+            st, ft, sf, ff = 1.0, f1, 0.0, f0
+        if math.isfinite(ft) and math.isfinite(ff):
+            side = 0
+            width = 1.0
+            bisect = False
+            for _ in range(120):
+                if bisect:
+                    sn = 0.5 * (sf + st)
+                else:
+                    sn = sf - ff * (st - sf) / (ft - ff)
+                    if not (min(sf, st) < sn < max(sf, st)):
+                        sn = 0.5 * (sf + st)
+                fn = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                               x0 + sn * dx, y0 + sn * dy, -np.inf) - z
+                if fn >= 0.0:
+                    st, ft = sn, fn
+                    if side == 1:
+                        ff *= 0.5
+                    side = 1
+                else:
+                    sf, ff = sn, fn
+                    if side == -1:
+                        ft *= 0.5
+                    side = -1
+                w = abs(st - sf)
+                if w * step < 1e-10 or -ff < 1e-12:
+                    break
+                # a flat stretch (the bracket barely shrinks) makes the secant crawl: bisect
+                bisect = w > 0.5 * width
+                width = w
+            f = sf
+        else:
+            lo = 0.0
+            hi = 1.0
+            for _ in range(iters):
+                mid = 0.5 * (lo + hi)
+                t = _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                             x0 + mid * dx, y0 + mid * dy, z)
+                if t == in0:
+                    lo = mid
+                else:
+                    hi = mid
+            # the free end of the bracket: a tip position that does not cut
+            f = hi if in0 else lo
         P[k, 0] = x0 + f * dx
         P[k, 1] = y0 + f * dy
     return P
@@ -233,7 +276,8 @@ def waterline(triangles, cutter: Cutter, z: float, *, sampling: float = 0.5) -> 
     ei = np.concatenate([hi_, vi]).astype(np.int64)
     ej = np.concatenate([hj, vj]).astype(np.int64)
     edir = np.concatenate([np.zeros(nh, np.int64), np.ones(nv, np.int64)])
-    P = _crossings(idx.T, *base, gx0, gy0, step, B, ei, ej, edir, zq, 42)
+    iters = int(math.ceil(math.log2(step / 1e-10)))
+    P = _crossings(idx.T, *base, gx0, gy0, step, B, ei, ej, edir, zq, iters)
     nb = _link(B, C, hid, vid, nh + nv)
     if np.any(nb < 0):  # cannot happen with a free border; a broken invariant, not bad input
         raise RuntimeError("waterline: open chain in the marching-squares graph")
