@@ -414,7 +414,8 @@ def command(part, output, svg, png, as_json, mode, k_factor, k_convention, thick
             click.echo(f"  bend face {b['face']}: {b['direction']} {b['angle_deg']:.2f} deg, R {b['inner_radius']:g}, "
                        f"allowance {b['allowance']:.4f} mm")
     else:
-        click.echo(f"{Path(part).name}: {len(r['faces'])} faces flattened ({r['method']}), "
+        how = "all exact" if r["exact"] else r["method"]
+        click.echo(f"{Path(part).name}: {len(r['faces'])} faces flattened ({how}), "
                    f"max strain {100 * r['max_strain']:.3g}%, area {r['area_flat']:.2f} mm2")
     for kind, pth in written.items():
         click.echo(f"  wrote {kind}: {pth}")
