@@ -218,6 +218,7 @@ class StreamLog:
 class _InFlight:
     pline: ProgramLine
     t_sent: float
+    leaves_check: bool = False   # a $C that ends check mode: the controller resets after its ok
 
 
 class Streamer:
@@ -294,7 +295,7 @@ class Streamer:
         self._acked: list[ProgramLine] = []
         self._result: StreamResult | None = None
         self._write_lock = threading.Lock()
-        self._banner_after: ProgramLine | None = None
+        self._in_check = False       # the controller is in check mode ($C sent and accepted)
         self._next_status = 0.0
         self._program: Sequence[ProgramLine] | None = None
         self._next = 0
@@ -351,6 +352,10 @@ class Streamer:
                 self.log.add("rx", "ok", line=pl.line_no, kind="ok", t=now)
                 return
             self.log.add("rx", raw, line=pl.line_no, kind="error", t=now)
+            if pl.text == "$C":           # refused: check mode did not toggle
+                self._in_check = not self._in_check
+                if item.leaves_check:
+                    self._expect_banner -= 1
             if res is not None:
                 res.errors.append((pl.line_no, msg.code, msg.text))
             if self.on_error is OnError.STOP and self._fault is None:
@@ -410,9 +415,14 @@ class Streamer:
         data = pl.text.encode("ascii") + b"\n"
         with self._write_lock:
             self.port.write(data)
-        if pl is self._banner_after:
-            self._expect_banner += 1
-        self._inflight.append(_InFlight(pl, time.monotonic()))
+        leaves = False
+        if pl.text == "$C":
+            # $C toggles check mode; leaving it soft-resets the controller (a banner follows)
+            leaves = self._in_check
+            self._in_check = not self._in_check
+            if leaves:
+                self._expect_banner += 1
+        self._inflight.append(_InFlight(pl, time.monotonic(), leaves))
         self._inflight_bytes += pl.nbytes
         self.log.add("tx", pl.text, line=pl.line_no, kind="line")
 
@@ -560,6 +570,8 @@ class Streamer:
         n = len(prog)
         solo_mode = self.protocol is Protocol.SEND_RESPONSE
         while self._next < n:
+            if self._expect_banner > 0:
+                return      # a reset is under way: it would flush whatever is sent now
             pl = prog[self._next]
             solo = solo_mode or pl.eeprom or (self._inflight and self._inflight[-1].pline.eeprom)
             if solo:
@@ -580,6 +592,7 @@ class Streamer:
     def _loop(self, program: Sequence[ProgramLine], res: StreamResult) -> None:
         n = len(program)
         next_progress = 0.0
+        banner_wait = None
         with self._cond:
             self._program = program
             self._next = 0
@@ -593,6 +606,13 @@ class Streamer:
                     self._raise_fault()
                     if self._next >= n and not self._inflight:
                         break
+                    if self._expect_banner > 0 and not self._inflight:
+                        banner_wait = banner_wait or now
+                        if now - banner_wait > self.timeout:
+                            raise ResponseTimeout(f"no banner within {self.timeout:g} s after leaving check "
+                                                  "mode (the controller should reset)", path=self.url)
+                    else:
+                        banner_wait = None
                     if self._inflight:
                         self._check_lost_ack(now)
                         quiet = now - max(self._last_rx, self._inflight[0].t_sent)
@@ -701,13 +721,11 @@ class Streamer:
         saved = self.on_error, self.wait_idle
         self.on_error, self.wait_idle = OnError.CONTINUE, False
         enter, leave = ProgramLine(0, "$C"), ProgramLine(0, "$C")
-        self._banner_after = leave      # leaving check mode soft-resets the controller
         self.log.phase = "check"
         try:
             res = self.stream([enter, *program, leave])
         finally:
             self.on_error, self.wait_idle = saved
-            self._banner_after = None
             self.log.phase = "run"
         errors = [e for e in res.errors if e[0] != 0]
         if [e for e in res.errors if e[0] == 0]:

@@ -336,3 +336,13 @@ def test_overcounting_streamer_would_overflow_the_simulator():
         st.stream(prepare_program(short_moves(400)))
     port.close()
     assert sim.stats.overflows > 0 and sim.stats.overflow_events
+
+
+def test_dollar_c_inside_the_program_is_expected():
+    lines = ["$C", "G1 X1 F100", "G5", "$C", "G0 X2"]
+    res, err, log, sim, _ = run("grblsim://", lines, on_error="continue")
+    assert err is None and res.errors == [(3, 20, res.errors[0][2])] and res.lines_acked == 5
+    assert sim.machine_pos == (2.0, 0.0, 0.0) and sim.stats.resets == 1
+    # refused (not idle): no reset comes, nothing is waited for
+    res, err, log, sim, _ = run("grblsim://?timing=real", ["G1 X3 F500", "$C", "G0 X0"], on_error="continue")
+    assert err is None and res.errors[0][:2] == (2, 8) and sim.stats.resets == 0
