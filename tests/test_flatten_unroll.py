@@ -304,3 +304,25 @@ def test_slightly_twisted_hyperboloid_from_occt_has_small_strain(tmp_path):
     res = flatten_file(_hyperboloid_brep(tmp_path, 1.0), max_strain=0.005)
     assert 1e-7 < res.report["max_strain"] < 0.001  # a real twist, felt by the grid
     assert res.report["faces"][0]["class"] == "not developable"
+
+
+@pytest.mark.xfail(strict=True, reason="OCCT: GCPnts_QuasiUniformDeflection returns only the end points "
+                                       "on this B-spline edge; exchange.sheet samples by tangential deflection")
+def test_canary_quasi_uniform_deflection_on_bspline_edge():
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
+    from OCP.GCPnts import GCPnts_QuasiUniformDeflection
+    from OCP.GeomAPI import GeomAPI_PointsToBSpline
+    from OCP.TColgp import TColgp_Array1OfPnt
+    from OCP.TColStd import TColStd_Array1OfReal
+    from OCP.gp import gp_Pnt
+
+    t = np.linspace(0, 1, 30)
+    arr, par = TColgp_Array1OfPnt(1, 30), TColStd_Array1OfReal(1, 30)
+    for i in range(30):
+        arr.SetValue(i + 1, gp_Pnt(60 * t[i], 8 * math.sin(2 * math.pi * t[i]), 0.0))
+        par.SetValue(i + 1, float(t[i]))
+    edge = BRepBuilderAPI_MakeEdge(GeomAPI_PointsToBSpline(arr, par, 3, 8).Curve()).Edge()
+    c = BRepAdaptor_Curve(edge)
+    q = GCPnts_QuasiUniformDeflection(c, 1e-3, c.FirstParameter(), c.LastParameter())
+    assert q.IsDone() and q.NbPoints() > 2
