@@ -54,8 +54,9 @@ def command(file, machine, as_json, max_warnings):
         "file": str(p), "lines": len(prog.lines), "moves": len(tp),
         "rapids": int(np.count_nonzero(tp.is_rapid)), "arcs": int(np.count_nonzero(tp.is_arc)),
         "cut_length_mm": round(tp.cut_length, 3), "rapid_length_mm": round(tp.rapid_length, 3),
-        "bbox_mm": [round(float(v), 4) for v in tp.bbox()] if len(tp) else None,
-        "cut_bbox_mm": [round(float(v), 4) for v in tp.bbox(feed_only=True)] if np.any(~tp.is_rapid) else None,
+        "bbox_mm": [round(float(v), 4) + 0.0 for v in tp.bbox()] if len(tp) else None,
+        "cut_bbox_mm": ([round(float(v), 4) + 0.0 for v in tp.bbox(feed_only=True)]
+                        if np.any(~tp.is_rapid) else None),
         "tools": tools, "tool_changes": len(prog.tool_changes),
         "feed_range_mm_min": [round(float(feeds.min()), 3), round(float(feeds.max()), 3)] if len(feeds) else None,
         "units_at_end": "inch" if fs.units == 20 else "mm",

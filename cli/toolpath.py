@@ -195,7 +195,7 @@ def command(ctx, part, output, op, job, tool, stepover, stepdown, scallop, angle
         "output": str(output), "post": post, "units": units, "moves": len(tp), "lines": n_lines,
         "cut_length_mm": round(tp.cut_length, 3), "rapid_length_mm": round(tp.rapid_length, 3),
         "estimated_time_s": round(est.seconds, 2), "naive_time_s": round(est.naive_seconds, 2),
-        "bbox_mm": [round(float(v), 4) for v in tp.bbox()], "operations": ops,
+        "bbox_mm": [round(float(v), 4) + 0.0 for v in tp.bbox()], "operations": ops,
         "tools": {str(k): v for k, v in tools_desc.items()}, "elapsed_s": round(time.perf_counter() - t0, 2),
     }
     if as_json:

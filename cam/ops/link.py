@@ -91,9 +91,51 @@ class RegionTest:
 
 
 def rotate_to_nearest(c: Contour, p) -> Contour:
-    """A closed contour started at its vertex nearest to ``p``."""
-    k = int(np.argmin(np.hypot(*(c.vertices - np.asarray(p)[:2]).T)))
-    return c.rotated_start(k) if k else c
+    """The same closed contour, started at its point nearest to ``p`` (a vertex is inserted
+    there when it falls inside a line or an arc)."""
+    from cam.contour import arc_centres
+
+    p = np.asarray(p, float)[:2]
+    p0, p1, b = c.segments()
+    centre, r, sw = arc_centres(p0, p1, b)
+    best, bk, bf = np.inf, 0, 0.0
+    for k in range(len(p0)):
+        if b[k] == 0:
+            d = p1[k] - p0[k]
+            dd = float(d @ d)
+            f = 0.0 if dd == 0 else min(max(float((p - p0[k]) @ d) / dd, 0.0), 1.0)
+            q = p0[k] + f * d
+        else:
+            a0 = np.arctan2(*(p0[k] - centre[k])[::-1])
+            ap = np.arctan2(*(p - centre[k])[::-1])
+            rel = (ap - a0) % (2 * np.pi) if sw[k] > 0 else -((a0 - ap) % (2 * np.pi))
+            f = rel / sw[k]
+            if not 0.0 <= f <= 1.0:
+                # outside the arc's span: the nearer end
+                f = 0.0 if np.hypot(*(p - p0[k])) <= np.hypot(*(p - p1[k])) else 1.0
+            a = a0 + f * sw[k]
+            q = centre[k] + r[k] * np.array([np.cos(a), np.sin(a)])
+        dist = float(np.hypot(*(q - p)))
+        if dist < best - 1e-12:
+            best, bk, bf = dist, k, f
+    if bf <= 1e-9:
+        return c.rotated_start(bk) if bk else c
+    if bf >= 1 - 1e-9:
+        k = (bk + 1) % len(c)
+        return c.rotated_start(k) if k else c
+    # split segment bk at fraction bf: the new vertex starts the contour
+    v = c.vertices
+    if b[bk] == 0:
+        q = p0[bk] + bf * (p1[bk] - p0[bk])
+        b1 = b2 = 0.0
+    else:
+        a0 = np.arctan2(*(p0[bk] - centre[bk])[::-1])
+        a = a0 + bf * sw[bk]
+        q = centre[bk] + r[bk] * np.array([np.cos(a), np.sin(a)])
+        b1, b2 = np.tan(bf * sw[bk] / 4), np.tan((1 - bf) * sw[bk] / 4)
+    verts = np.vstack([q[None], v[bk + 1:], v[:bk + 1]])
+    bul = np.concatenate([[b2], c.bulges[bk + 1:], c.bulges[:bk], [b1]])
+    return Contour(verts, bul, True)
 
 
 def nearest_order(items, start_of, pos):
