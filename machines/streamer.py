@@ -218,7 +218,7 @@ class StreamLog:
 class _InFlight:
     pline: ProgramLine
     t_sent: float
-    leaves_check: bool = False   # a $C that ends check mode: the controller resets after its ok
+    leaves_check: bool = False   # $C ending check mode, or $RST=: the controller resets after its ok
 
 
 class Streamer:
@@ -354,8 +354,8 @@ class Streamer:
             self.log.add("rx", raw, line=pl.line_no, kind="error", t=now)
             if pl.text == "$C":           # refused: check mode did not toggle
                 self._in_check = not self._in_check
-                if item.leaves_check:
-                    self._expect_banner -= 1
+            if item.leaves_check:         # refused: no reset is coming
+                self._expect_banner -= 1
             if res is not None:
                 res.errors.append((pl.line_no, msg.code, msg.text))
             if self.on_error is OnError.STOP and self._fault is None:
@@ -420,8 +420,10 @@ class Streamer:
             # $C toggles check mode; leaving it soft-resets the controller (a banner follows)
             leaves = self._in_check
             self._in_check = not self._in_check
-            if leaves:
-                self._expect_banner += 1
+        elif pl.text.startswith("$RST="):
+            leaves = True                 # restoring defaults resets the controller too
+        if leaves:
+            self._expect_banner += 1
         self._inflight.append(_InFlight(pl, time.monotonic(), leaves))
         self._inflight_bytes += pl.nbytes
         self.log.add("tx", pl.text, line=pl.line_no, kind="line")

@@ -189,12 +189,13 @@ def test_on_error_continue_reports_errors():
 
 def test_eeprom_commands_go_one_at_a_time():
     lines = ["$110=800", "G10 L20 P1 X0 Y0", "G1 X1 F100", "G28.1", "G30.1", "$N0=G21", "G1 X2",
-             "$RST=#", "G10 L2 P1 X3"] + [f"G1 X{i % 9}" for i in range(30)]
+             "$RST=#", "G10 L2 P1 X3"] + [f"G1 X{i % 9} F200" for i in range(30)]
     prog = prepare_program(lines)
     assert [p.eeprom for p in prog[:9]] == [True, True, False, True, True, True, False, True, True]
     res, err, log, sim, _ = run("grblsim://?strict=1", prog)
     assert err is None and sim.stats.eeprom_violations == 0
     assert sim.settings[110] == 800
+    assert sim.stats.resets == 1                    # $RST= resets the controller; the banner was expected
 
 
 def test_line_too_long_rejected_before_anything_is_sent():

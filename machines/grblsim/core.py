@@ -774,7 +774,9 @@ class GrblSim:
                 for c in self.wco:
                     self.wco[c] = [0.0, 0.0, 0.0]
             self._emit("[MSG:Restoring defaults]", now)
-            return 0
+            self._respond(0, now, False)
+            self._soft_reset(now)         # GRBL resets so the restored settings take effect
+            return None
         if "=" in text:
             key, _, val = text[1:].partition("=")
             if not key.isdigit():
