@@ -4,8 +4,8 @@ For each mesh (a ~7k and a ~54k triangle corpus part) and each cutter shape, bot
 drop the same cutter on the same 200 x 200 grid over the part; then 4x the points (400 x
 400) and 4x the triangles (every facet split in four). Runs alternate (ours, OpenCAMLib,
 ours, ...) and the medians of ``--repeat`` runs are reported, with points/s, the ratio,
-max |dz| and whether the same points are in contact. Our time includes building the grid
-index (OpenCAMLib's includes its kd-tree).
+max |dz| and whether the same points are in contact. Both times include building the
+spatial index (our grid, OpenCAMLib's kd-tree in ``setSTL``) from the triangles.
 
     .venv/bin/python bench/dropcutter.py [--repeat 3] [--ocl-stride 1] [--mesh NAME] [--cutter SPEC]
 
@@ -68,12 +68,16 @@ def main(argv=None):
                     t_ocl.append(to)
                 zs = z[:: a.ocl_stride]
                 dz = float(np.abs(zs - zo).max())
+                # points where OpenCAMLib is lower than the exact contact (its cone gouges)
+                ocl_low = int(np.sum(zo < zs - 1e-6))
                 same = bool(np.array_equal(zs > FLOOR, zo > FLOOR))
                 ro = len(xy) / median(t_ours)
                 rc = len(sub) / median(t_ocl)
                 print(f"{name:<16}{case:<10}{c.spec():<10}{len(tris):>8}{len(xy):>8}"
                       f"{ro:>13,.0f}{rc:>11,.0f}{ro / rc:>7.1f}x{dz:>10.1e}  "
-                      f"{'same' if same else 'DIFFERENT'}", flush=True)
+                      f"{'same' if same else 'DIFFERENT'}"
+                      + (f"  (OCL below exact at {ocl_low} of {len(sub)} points)" if ocl_low else ""),
+                      flush=True)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ concave function of one variable. Each of those is solved exactly:
   parameter, i.e. ~1e-15 mm in height because the height is stationary there;
 * vertex: ``z - h(r)``.
 
-Triangles are kept in a uniform grid over XY with cells the size of the cutter's radius. A
+Triangles are kept in a uniform grid over XY with cells the size of the cutter's diameter. A
 triangle is registered in a cell only when its XY projection comes within the cutter radius
 of the cell. Inside a cell triangles are stored highest first, so the search for a point
 stops at the first triangle whose top lies below the best height found so far.
@@ -436,7 +436,7 @@ class MeshIndex:
         Triangle vertices (mm). Orientation does not matter.
     cutter : Cutter
     cell : float, optional
-        Grid cell size (mm); defaults to the cutter radius, enlarged so that the grid has
+        Grid cell size (mm); defaults to the cutter diameter, enlarged so that the grid has
         at most ~4 million cells.
 
     Raises
@@ -468,7 +468,7 @@ class MeshIndex:
             lo = np.zeros(2)
             hi = np.ones(2)
             self.zmin = self.zmax = 0.0
-        cs = float(cell) if cell else self.R
+        cs = float(cell) if cell else 2.0 * self.R
         span = np.maximum(hi - lo, 1e-9)
         while (span[0] / cs + 1) * (span[1] / cs + 1) > 4e6:
             cs *= 1.5

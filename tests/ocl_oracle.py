@@ -44,16 +44,18 @@ class OclMesh:
         return oc
 
     def drop(self, cutter: Cutter, xy, *, floor: float = -1000.0):
-        """BatchDropCutter heights at ``xy`` (in input order) and the run time (s)."""
+        """BatchDropCutter heights at ``xy`` (in input order) and the time (s) of its kd-tree
+        build plus the run."""
         ocl = self.ocl
         oc = self.cutter(cutter)
         bdc = ocl.BatchDropCutter()
-        bdc.setSTL(self.surf)
         bdc.setCutter(oc)
         xy = np.asarray(xy, dtype=float)
         for x, y in xy:
             bdc.appendPoint(ocl.CLPoint(float(x), float(y), float(floor)))
+        # timed: the kd-tree build (in setSTL) and the queries, as our index build + drop
         t0 = time.perf_counter()
+        bdc.setSTL(self.surf)
         bdc.run()
         dt = time.perf_counter() - t0
         pts = bdc.getCLPoints()
