@@ -163,3 +163,19 @@ def test_no_rapid_into_material(allowance, pattern):
     tp = pocket(PRISMATIC, cut, top_z=25, final_z=17, stepover=1.6, stepdown=2, pattern=pattern,
                 finish_allowance=allowance, feeds=Feeds(safe_z=30))
     assert rapids_into_material(tp, 25.0, cut.radius) == []
+
+
+@pytest.mark.parametrize("c,p,start", [
+    (circle((0, 0), 5), (0, 9), (0, 5)),
+    (rectangle(0, 0, 10, 4), (3, -2), (3, 0)),
+    (rectangle(0, 0, 10, 4), (11, 5), (10, 4)),
+    (PRISMATIC[0], (70, 50), (56 + 4 * 14 / math.hypot(14, 6.5), 43.5 + 4 * 6.5 / math.hypot(14, 6.5))),
+])
+def test_rotate_to_nearest_point_keeps_the_curve(c, p, start):
+    from cam.ops.link import rotate_to_nearest
+
+    r = rotate_to_nearest(c, p)
+    np.testing.assert_allclose(r.vertices[0], start, atol=1e-9)
+    assert r.length == pytest.approx(c.length, rel=1e-12)
+    assert r.signed_area == pytest.approx(c.signed_area, rel=1e-12)
+    assert distance_to_contours(r.sample(1e-3), [c]).max() < 1e-9
