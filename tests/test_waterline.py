@@ -174,3 +174,11 @@ def test_tiny_part():
     loops = waterline(tris, Ball(0.1), 0.005, sampling=0.005)
     assert len(loops) == 1
     assert drop_cutter(tris, Ball(0.1), loops[0][:-1, :2]).max() <= 0.005 + 1e-9
+
+
+@pytest.mark.xfail(strict=True, reason="OpenCAMLib 2023.01 Waterline breaks the loops into fragments "
+                                       "when z lies exactly on horizontal facets")
+def test_canary_opencamlib_waterline_at_a_horizontal_facet():
+    tris = frame()
+    ref, _ = OclMesh(tris).waterline(Ball(6), 8.0, sampling=0.25)
+    assert len(ref) == 2  # outer and pocket loop, as ours (test_loop_count_at_degenerate_heights)
