@@ -12,7 +12,9 @@ def run(ctx) -> None:
         missing = [k for k, v in (("gcode", gcode), ("part", part)) if v is None]
         ctx.echo(f"skipped: no {' and no '.join(missing)} from the earlier steps")
         return
-    cutter = parse_cutter(tool or "flat:6")
+    tools = ctx.artifacts.get("tools")  # {number: spec} when the program changes tools
+    cutter = ({int(k): parse_cutter(v) for k, v in tools.items()} if isinstance(tools, dict)
+              else parse_cutter(tool or "flat:6"))
     png = ctx.out / "simulate.png"
     r = run_simulation(gcode, cutter=cutter, part=part, tolerance=0.02, png=png)
     c = r["comparison"]

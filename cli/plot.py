@@ -411,7 +411,10 @@ def plot_heightmap(png, z, *, extent, deviation=None, tolerance=None, toolpath=N
         norm = Normalize(lo, hi if hi > lo else lo + 1.0)
         values, label = z, "height Z (mm)"
     rgba = cmap(norm(np.ma.masked_invalid(values)))
-    rgb = rgba[..., :3] * (0.35 + 0.65 * shade[..., None])
+    # depth cue: lower stock darker, so pockets read as pockets even where the colour is uniform
+    zlo, zhi = float(np.min(zf)), float(np.max(zf))
+    depth = (zf - zlo) / (zhi - zlo) if zhi > zlo else np.ones_like(zf)
+    rgb = rgba[..., :3] * ((0.35 + 0.65 * shade) * (0.55 + 0.45 * depth))[..., None]
     rgb[~np.isfinite(values)] = (0.8, 0.8, 0.8)
 
     fig = _figure(8.0, 7.0)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import CUTTER, Length, POSITIVE_LENGTH, emit_json
+from cli.common import Length, POSITIVE_LENGTH, emit_json
 
 log = logging.getLogger(__name__)
 
@@ -22,6 +22,42 @@ DEFAULT_TOLERANCE = 0.02
 #: default grid: the longer stock side divided into this many cells
 DEFAULT_CELLS = 1000
 MAX_LISTED = 10
+
+
+def parse_tools(values):
+    """``("ball:6",)`` -> a Cutter; ``("1=flat:6", "T2=ball:3")`` -> {1: Flat, 2: Ball}.
+
+    Raises click.BadParameter for a bad spelling or a mix of both forms.
+    """
+    from cam.cutters import parse_cutter
+    from cam.errors import CutterError
+
+    table, single = {}, []
+    for v in values:
+        key, sep, spec = str(v).partition("=")
+        try:
+            if sep:
+                num = key.strip().upper().lstrip("T")
+                if not num.isdigit():
+                    raise click.BadParameter(f"{v!r}: expected N=TOOL with a tool number N, e.g. 1=flat:6",
+                                             param_hint="--tool")
+                table[int(num)] = parse_cutter(spec)
+            else:
+                single.append(parse_cutter(v))
+        except CutterError as e:
+            raise click.BadParameter(str(e), param_hint="--tool") from None
+    if single and table or len(single) > 1:
+        raise click.BadParameter("give one TOOL for every move, or N=TOOL for each tool number",
+                                 param_hint="--tool")
+    return single[0] if single else table
+
+
+def _spec(cutter):
+    from cam.cutters import Cutter
+
+    if isinstance(cutter, Cutter):
+        return cutter.spec()
+    return ", ".join(f"T{k}={v.spec()}" for k, v in sorted(cutter.items()))
 
 
 def _stock_box(text):
@@ -38,7 +74,8 @@ def run_simulation(program, *, cutter, part=None, stock=None, stock_margin=None,
     ----------
     program : str or Path
         G-code file.
-    cutter : cam.cutters.Cutter
+    cutter : cam.cutters.Cutter or dict of int -> Cutter
+        One cutter for every move, or one per tool number of the program.
     part : str or Path, optional
         CAD file of the finished part (STEP, IGES, BREP, STL); without it only the safety
         checks run.
@@ -89,8 +126,9 @@ def run_simulation(program, *, cutter, part=None, stock=None, stock_margin=None,
     if len(tp) == 0:
         raise InvalidInput("program has no moves", path=str(program))
     tools = sorted({int(t) for t in np.unique(tp.tool)} - {0})
-    if len(tools) > 1:
-        log.warning("%s uses tools %s; every move is simulated with %s", program, tools, cutter)
+    if len(tools) > 1 and not isinstance(cutter, dict):
+        log.warning("%s uses tools %s; every move is simulated with %s (give --tool N=TOOL for each)",
+                    program, tools, _spec(cutter))
 
     tris = None
     if part is not None:
@@ -134,7 +172,7 @@ def run_simulation(program, *, cutter, part=None, stock=None, stock_margin=None,
     report = {
         "program": str(program),
         "part": None if part is None else str(part),
-        "tool": cutter.spec(),
+        "tool": _spec(cutter),
         "moves": len(tp),
         "cut_length_mm": tp.cut_length,
         "rapid_length_mm": tp.rapid_length,
@@ -154,7 +192,7 @@ def run_simulation(program, *, cutter, part=None, stock=None, stock_margin=None,
     if png is not None:
         from cli.plot import plot_heightmap
 
-        name = program.name + (f" vs {Path(part).name}" if part is not None else "") + f", {cutter.spec()}"
+        name = program.name + (f" vs {Path(part).name}" if part is not None else "") + f", {_spec(cutter)}"
         plot_heightmap(png, hmap.z, extent=hmap.extent,
                        deviation=None if cmp_ is None else cmp_.deviation, tolerance=tolerance,
                        toolpath=tp, title=name)
@@ -205,9 +243,10 @@ def _print_report(r):
 @click.option("--part", type=click.Path(dir_okay=False), default=None,
               help="Finished part (STEP, IGES, BREP, STL) to check gouges and leftover against. "
                    "Without it only the safety checks run (then --stock is required).")
-@click.option("--tool", "cutter", type=CUTTER, required=True,
-              help="Cutter: flat:D, ball:D, bull:D:CORNER_R or vee:D:ANGLE (mm, degrees), e.g. ball:6. "
-                   "Every move is simulated with it.")
+@click.option("--tool", "tools", multiple=True, required=True, metavar="[N=]TOOL",
+              help="Cutter: flat:D, ball:D, bull:D:CORNER_R or vee:D:ANGLE (mm, degrees), e.g. ball:6, "
+                   "used for every move; or N=TOOL (repeat the option) for tool number N of a "
+                   "program with tool changes, e.g. --tool 1=flat:6 --tool 2=ball:3.")
 @click.option("--stock", default=None, metavar="X0,Y0,Z0,X1,Y1,Z1",
               help="Stock box in work coordinates, mm. Default: the part's bounding box "
                    "(grown by --stock-margin in X and Y).")
@@ -228,7 +267,7 @@ def _print_report(r):
                    "tolerance) / blue (leftover), tool path on top.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as one JSON object.")
 @click.pass_context
-def command(ctx, program, part, cutter, stock, stock_margin, resolution, tolerance, envelope,
+def command(ctx, program, part, tools, stock, stock_margin, resolution, tolerance, envelope,
             plunge_angle, png, as_json):
     """Simulate PROGRAM (G-code) cutting the stock; report gouges, leftover and safety.
 
@@ -244,6 +283,7 @@ def command(ctx, program, part, cutter, stock, stock_margin, resolution, toleran
     """
     if stock is not None and stock_margin is not None:
         raise click.UsageError("give either --stock or --stock-margin, not both")
+    cutter = parse_tools(tools)
     report = run_simulation(program, cutter=cutter, part=part, stock=stock,
                             stock_margin=stock_margin, resolution=resolution, tolerance=tolerance,
                             envelope=envelope, plunge_angle=plunge_angle, png=png)

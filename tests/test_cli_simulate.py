@@ -117,3 +117,17 @@ def test_bad_input_is_one_line_error(tmp_path, capsys, args, code, msg):
     err = capsys.readouterr().err
     assert msg in err and "Traceback" not in err
     assert not png.exists()
+
+
+def test_tool_per_number(tmp_path, capsys):
+    text = ("G21 G90\nT1 M6\nG0 Z5\nG0 X10 Y10\nG1 Z-1 F100\nG1 X40\nG0 Z5\n"
+            "T2 M6\nG0 X40 Y30\nG1 Z-1 F100\nG1 X10\nG0 Z5\nM30\n")
+    nc = _write(tmp_path, "two.nc", text)
+    base = ["simulate", nc, "--stock", "0,0,-10,50,40,0", "--resolution", "0.5", "--plunge-angle", "90", "--json"]
+    assert main(base + ["--tool", "1=ball:6", "--tool", "T2=vee:6:90"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["tool"] == "T1=ball:6, T2=vee:6:90"
+    assert main(base + ["--tool", "1=ball:6"]) == 1
+    assert "T2" in capsys.readouterr().err
+    assert main(base + ["--tool", "1=ball:6", "--tool", "flat:6"]) == 2
+    assert main(base + ["--tool", "x=ball:6"]) == 2

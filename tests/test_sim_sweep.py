@@ -299,3 +299,24 @@ def test_bull_tabulated_guess_and_newton_match_the_safeguarded_solver(cutter):
             slow = S._stationary(2, R, rc, 0.0, m, w2, c, 1e300)
             worst = max(worst, abs(f(fast, m, w2) - f(slow, m, w2)))
     assert worst <= 1e-10
+
+
+def test_tool_changes_cut_with_each_tools_profile():
+    tb = ToolpathBuilder((5, 5, 2), tool=1)
+    tb.line_to((5, 5, -1), 100)
+    tb.line_to((15, 5, -1), 100)
+    tb.rapid_to((15, 5, 2))
+    tb.tool = 2
+    tb.rapid_to((15, 15, 2))
+    tb.line_to((15, 15, -1), 100)
+    tb.line_to((5, 15, -1), 100)
+    tp = tb.build()
+    hm = simulate(tp, {1: Flat(4), 2: Ball(4)}, (0, 0, -5, 20, 20, 0), resolution=0.1)
+    X, Y = np.meshgrid(hm.xs, hm.ys)
+    slot1 = np.minimum(0, -1 + Flat(4).height(_seg_dist(X, Y, (5, 5), (15, 5))))
+    slot2 = np.minimum(0, -1 + Ball(4).height(_seg_dist(X, Y, (15, 15), (5, 15))))
+    np.testing.assert_allclose(hm.z, np.minimum(slot1, slot2), atol=1e-9)
+    with pytest.raises(InvalidInput, match="T2"):
+        simulate(tp, {1: Flat(4)}, (0, 0, -5, 20, 20, 0), resolution=0.5)
+    with pytest.raises(InvalidInput, match="not a cam.cutters.Cutter"):
+        simulate(tp, {1: Flat(4), 2: "ball:4"}, (0, 0, -5, 20, 20, 0), resolution=0.5)

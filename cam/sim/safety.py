@@ -81,8 +81,9 @@ def check_safety(toolpath: Toolpath, stock: HeightMap, cutter: Cutter, *, tolera
     stock : HeightMap
         The result of ``simulate(toolpath, cutter, ...)``: its ``move_removed`` must match
         the path.
-    cutter : Cutter
-        Plunges are checked for :class:`~cam.cutters.Flat` cutters only.
+    cutter : Cutter or dict of int -> Cutter
+        As given to ``simulate``; plunges are checked for :class:`~cam.cutters.Flat`
+        cutters only.
     tolerance : float
         Material removal up to this depth (mm) does not count (touching the surface).
     envelope : sequence of 6 floats or str, optional
@@ -122,11 +123,14 @@ def check_safety(toolpath: Toolpath, stock: HeightMap, cutter: Cutter, *, tolera
     rapid = toolpath.is_rapid
     for i in np.flatnonzero(rapid & (removed > tol)):
         issues.append(_issue("rapid_cut", i, toolpath, removed[i], starts))
-    if isinstance(cutter, Flat):
+    from cam.sim.sweep import cutters_per_move
+
+    flat = np.array([isinstance(c, Flat) for c in cutters_per_move(toolpath, cutter)], dtype=bool)
+    if np.any(flat):
         d = toolpath.end - starts
         horiz = np.hypot(d[:, 0], d[:, 1])
         # straight feeds only: an arc's chord says nothing about its slope, and a helix is a ramp
-        steep = (~rapid) & (~toolpath.is_arc) & (d[:, 2] < 0) & \
+        steep = flat & (~rapid) & (~toolpath.is_arc) & (d[:, 2] < 0) & \
             (-d[:, 2] > horiz * math.tan(math.radians(ang)) - 1e-12)
         for i in np.flatnonzero(steep & (removed > tol)):
             issues.append(_issue("plunge", i, toolpath, removed[i], starts))

@@ -38,7 +38,7 @@ from cam.errors import InvalidInput
 from cam.sim.heightmap import HeightMap
 from cam.toolpath import Toolpath
 
-__all__ = ["simulate", "sweep_segments", "start_above"]
+__all__ = ["simulate", "sweep_segments", "start_above", "cutters_per_move"]
 
 log = logging.getLogger(__name__)
 
@@ -354,8 +354,10 @@ def simulate(toolpath: Toolpath, cutter: Cutter, stock, *, resolution: float | N
     ----------
     toolpath : cam.toolpath.Toolpath
         The moves in mm (tip positions). Rapids cut too: the safety checks look for them.
-    cutter : cam.cutters.Cutter
-        Flat, ball, bull or vee; its exact profile is swept.
+    cutter : cam.cutters.Cutter or dict of int -> Cutter
+        Flat, ball, bull or vee; its exact profile is swept. A dict maps the tool numbers
+        of the path (``toolpath.tool``) to cutters, for programs with tool changes; see
+        :func:`cutters_per_move`.
     stock : sequence of 6 floats or HeightMap
         ``x0, y0, z0, x1, y1, z1`` of the block (mm), or a height map from an earlier
         simulation to continue from (copied, not modified; e.g. the next tool).
@@ -403,7 +405,17 @@ def simulate(toolpath: Toolpath, cutter: Cutter, stock, *, resolution: float | N
         starts, ends, owner = toolpath.starts, toolpath.end, np.arange(n)
     # last_move indexes this tool path's moves; cells cut only by an earlier one read -1
     hmap.last_move = np.full(hmap.z.shape, -1, dtype=np.int32)
-    hmap.move_removed = sweep_segments(hmap, starts, ends, cutter, owner=owner, n_owner=n)
+    per_move = cutters_per_move(toolpath, cutter)
+    removed = np.zeros(n)
+    # the kernel takes one cutter: cut each run of moves between tool changes in turn
+    seg_cut = np.array([id(per_move[o]) for o in owner], dtype=np.int64) if len(owner) else np.zeros(0, np.int64)
+    cuts = np.flatnonzero(np.diff(seg_cut)) + 1 if len(seg_cut) else np.zeros(0, np.int64)
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(seg_cut)]):
+        if b <= a:
+            continue
+        r = sweep_segments(hmap, starts[a:b], ends[a:b], per_move[owner[a]], owner=owner[a:b], n_owner=n)
+        np.maximum(removed, r, out=removed)
+    hmap.move_removed = removed
     log.debug("simulated %d moves (%d segments) on %d x %d cells", n, len(ends), hmap.nx, hmap.ny)
     return hmap
 
@@ -421,3 +433,35 @@ def start_above(toolpath: Toolpath, z: float, *, clearance: float = 1.0) -> Tool
     return Toolpath.from_arrays(start, toolpath.end, toolpath.kind, toolpath.feed, toolpath.centre,
                                 plane=toolpath.plane, tool=toolpath.tool, spindle=toolpath.spindle,
                                 source_line=toolpath.source_line, ops=toolpath.ops)
+
+
+def cutters_per_move(toolpath: Toolpath, cutter) -> list:
+    """The cutter in the spindle for each move: ``cutter`` itself, or looked up by tool number.
+
+    With a dict ``{tool_number: Cutter}``, moves before the first tool change (tool 0) get
+    the first tool's cutter, as a program's opening moves run with whatever tool is loaded.
+
+    Raises
+    ------
+    InvalidInput
+        For a tool number of the path missing from the dict, or values that are not cutters.
+    """
+    n = len(toolpath)
+    if isinstance(cutter, Cutter):
+        return [cutter] * n
+    if not isinstance(cutter, dict) or not cutter:
+        raise InvalidInput(f"cutter must be a cam.cutters.Cutter (flat, ball, bull, vee) or a dict "
+                           f"of tool number -> Cutter, got {cutter!r}")
+    table = {}
+    for k, v in cutter.items():
+        if not isinstance(v, Cutter):
+            raise InvalidInput(f"tool {k}: {v!r} is not a cam.cutters.Cutter")
+        table[int(k)] = v
+    tools = np.asarray(toolpath.tool, dtype=np.int64)
+    used = [t for t in dict.fromkeys(tools.tolist()) if t != 0]
+    missing = [t for t in used if t not in table]
+    if missing:
+        raise InvalidInput(f"no cutter given for tool(s) {', '.join(f'T{t}' for t in missing)}; "
+                           f"known: {', '.join(f'T{t}' for t in sorted(table))}")
+    first = table[used[0]] if used else (table.get(0) or table[min(table)])
+    return [table.get(t, first) if t != 0 else table.get(0, first) for t in tools.tolist()]
