@@ -347,3 +347,14 @@ def test_dollar_c_inside_the_program_is_expected():
     # refused (not idle): no reset comes, nothing is waited for
     res, err, log, sim, _ = run("grblsim://?timing=real", ["G1 X3 F500", "$C", "G0 X0"], on_error="continue")
     assert err is None and res.errors[0][:2] == (2, 8) and sim.stats.resets == 0
+
+
+def test_everything_at_once_paced_noisy_slow_controller():
+    lines = ["G21 G90", "G1 F3000"] + [f"G1 X{i * 0.5:.1f} Y{(i % 2) * 0.1:.1f}" for i in range(60)]
+    res, err, log, sim, _ = run("grblsim://?profile=grblhal&rx=128&timing=real&baud=115200&garbage=0.2"
+                                "&latency_ms=2&strict=1&seed=2", lines, timeout=3.0)
+    assert err is None and res.garbage_lines > 0
+    sent, acked = assert_no_loss(log)
+    assert sent == acked == list(range(1, len(lines) + 1))
+    assert sim.stats.overflows == 0
+    assert [t for t in sim.received if not t.startswith("$")] == [ln.replace(" ", "") for ln in lines]
