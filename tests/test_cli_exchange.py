@@ -167,3 +167,10 @@ def test_convert_into_a_missing_folder(tmp_path, capfd):
     code = main(["convert", str(EXAMPLES / "bracket.step"), str(tmp_path / "no" / "x.step")])
     cap = capfd.readouterr()
     assert code == 1 and "cannot write" in cap.err and len(cap.err.strip().splitlines()) == 1
+
+
+def test_check_a_brep_file(tmp_path, capfd):
+    brep = tmp_path / "bracket.brep"
+    assert main(["convert", str(EXAMPLES / "bracket.step"), str(brep)]) == 0
+    code, rep, _ = _json(capfd, ["check", str(brep), "--json"])
+    assert code == 0 and rep["format"] == "BREP" and rep["agree"] and rep["faces"] == 18
