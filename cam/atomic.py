@@ -19,12 +19,13 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def atomic_path(dest: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(dest: str | os.PathLike, *, allow_empty: bool = False) -> Iterator[Path]:
     """Yield a temporary path beside ``dest``; rename it onto ``dest`` if the block succeeds.
 
     The temporary file keeps ``dest``'s suffix, so writers that choose the format by
     extension still work. On any exception the temporary file is removed and ``dest``
-    is untouched.
+    is untouched. A writer that leaves the file empty (OCP writers do when they fail
+    quietly) is an error unless ``allow_empty``.
     """
     dest = Path(dest)
     parent = dest.parent if str(dest.parent) else Path(".")
@@ -33,8 +34,8 @@ def atomic_path(dest: str | os.PathLike) -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
-        if not tmp_path.exists():
-            raise OSError(f"writer produced no file for {dest}")
+        if not tmp_path.exists() or (not allow_empty and tmp_path.stat().st_size == 0):
+            raise OSError(f"writer produced no data for {dest}")
         # mkstemp creates 0600; give the result the mode a plain open() would have.
         os.chmod(tmp_path, 0o666 & ~_umask())
         os.replace(tmp_path, dest)
@@ -44,12 +45,13 @@ def atomic_path(dest: str | os.PathLike) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def atomic_open(dest: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[IO]:
+def atomic_open(dest: str | os.PathLike, mode: str = "w", *, allow_empty: bool = True,
+                **kwargs) -> Iterator[IO]:
     """Open a temporary file for writing; rename it onto ``dest`` when the block succeeds."""
     if not any(m in mode for m in "wx"):
         raise ValueError("atomic_open is for writing")
     mode = mode.replace("x", "w")
-    with atomic_path(dest) as tmp:
+    with atomic_path(dest, allow_empty=allow_empty) as tmp:
         with open(tmp, mode, **kwargs) as fh:
             yield fh
             fh.flush()
