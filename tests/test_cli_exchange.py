@@ -172,5 +172,6 @@ def test_convert_into_a_missing_folder(tmp_path, capfd):
 def test_check_a_brep_file(tmp_path, capfd):
     brep = tmp_path / "bracket.brep"
     assert main(["convert", str(EXAMPLES / "bracket.step"), str(brep)]) == 0
+    capfd.readouterr()
     code, rep, _ = _json(capfd, ["check", str(brep), "--json"])
     assert code == 0 and rep["format"] == "BREP" and rep["agree"] and rep["faces"] == 18
