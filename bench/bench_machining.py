@@ -2,7 +2,8 @@
 
 Prints, measured in this run:
   * arc fitting: G-code lines with and without G2/G3 at the same 0.005 mm tolerance (ratio);
-  * run time: planner estimate vs length/feed on the GRBL default profile (ratio);
+  * run time: planner estimate vs length/feed on the GRBL default profile (ratio), and vs the
+    simulated GRBL controller (machines.grblsim) running the same program (ratio and speed);
   * G-code reader throughput (lines/s) and post throughput (moves/s);
   * pocket rings: chipload's trimmed line/arc offsets vs pyclipper (integer polygon offsets,
     the usual Python peer) for the same rings, time ratio.
@@ -74,6 +75,19 @@ def main() -> None:
     print(f"estimate: {est.seconds / 60:.1f} min planner vs {est.naive_seconds / 60:.1f} min length/feed "
           f"(ratio {est.seconds / est.naive_seconds:.2f}); {est.blocks} blocks in {t_est * 1e3:.0f} ms "
           f"({est.blocks / t_est:,.0f} blocks/s)")
+
+    # the peer for the estimate: the simulated GRBL 1.1 controller (machines.grblsim) running the
+    # same program on a simulated clock with its own planner
+    from machines.grblsim.offline import run_offline
+    from machines.streamer import clean_line
+
+    text = list(emit(tp, post="grbl", tools=info["tools"]))
+    prog = read_gcode(text)
+    est_file = estimate(prog.toolpath, dwells=prog.dwells, **kw)
+    t_sim, sim = timed(lambda: run_offline([c for c in (clean_line(ln) for ln in text) if c]), 1)
+    print(f"estimate vs simulated GRBL (grblsim, same program): {est_file.seconds:.1f} s vs {sim.seconds:.1f} s "
+          f"-> ratio {est_file.seconds / sim.seconds:.4f}; length/feed ratio {est_file.naive_seconds / sim.seconds:.3f}; "
+          f"estimate {t_est * 1e3:.0f} ms vs simulation {t_sim:.2f} s wall ({t_sim / t_est:.0f}x)")
 
     # reader and post throughput on a large program
     rng = np.random.default_rng(0)

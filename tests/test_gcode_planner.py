@@ -136,3 +136,36 @@ def test_feed_move_needs_feed():
     tp = Toolpath.from_arrays((0, 0, 0), [[1, 0, 0]], [Motion.LINE], [0.0])
     with pytest.raises(InvalidInput):
         estimate(tp)
+
+
+def test_matches_the_simulated_grbl_controller():
+    """The estimate against machines.grblsim (the streaming engineer's GRBL 1.1 model, run
+    offline on a simulated clock) on a real 2.5D program: profile with tabs, pocket, helix."""
+    from cam.contour import circle, rectangle
+    from cam.cutters import Flat
+    from cam.ops import Feeds, Hole, Tabs, helix, pocket, profile
+    from machines.grblsim.offline import run_offline
+    from machines.profiles import load_profile
+    from machines.streamer import clean_line
+
+    f = Feeds(feed=700, plunge=200, safe_z=5)
+    tp = Toolpath.concat([
+        profile(rectangle(0, 0, 40, 30), Flat(4), top_z=0, final_z=-3, stepdown=1.5, tabs=Tabs(2, 4, 1),
+                lead_in=2, feeds=f),
+        pocket([circle((20, 15), 8)], Flat(4), top_z=0, final_z=-2, stepover=1.6, feeds=f),
+        helix([Hole(20, 15, 8, -2, -4)], Flat(4), feeds=f),
+    ])
+    from cam.gcode.post import emit
+
+    text = list(emit(tp, post="grbl"))
+    lines = [c for c in (clean_line(ln) for ln in text) if c]
+    sim = run_offline(lines)
+    assert sim.errors == []  # GRBL accepted every line
+    prog = read_gcode(text)
+    prof = load_profile("grbl")
+    est = estimate(prog.toolpath, max_rate=[prof.max_rate_mm_min[a] for a in "xyz"],
+                   accel=[prof.acceleration_mm_s2[a] for a in "xyz"],
+                   junction_deviation=prof.junction_deviation_mm, arc_tolerance=prof.arc_tolerance_mm,
+                   buffer=prof.planner_blocks, dwells=prog.dwells)
+    assert est.seconds == pytest.approx(sim.seconds, rel=0.01)
+    assert est.naive_seconds < 0.9 * sim.seconds  # length / feed is far off
