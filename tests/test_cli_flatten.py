@@ -105,7 +105,8 @@ def test_k_convention_din_doubles_k(tmp_path):
 @pytest.mark.parametrize("args,msg", [
     (["missing.step"], "no such file"),
     ([str(BRACKET), "--k-factor", "3"], "outside the sheet"),
-    ([str(BRACKET), "--mode", "sheet", "--base", "4"], "not a plane"),
+    ([str(BRACKET), "--mode", "sheet", "--base", "99"], "out of range"),
+    ([str(EXAMPLES / "freeform.step"), "--mode", "sheet", "--base", "2"], "not a plane, cylinder or cone"),
     ([str(EXAMPLES / "freeform.step")], "not developable"),
 ])
 def test_flatten_errors_are_one_line_exit_1(tmp_path, capsys, args, msg):

@@ -136,10 +136,18 @@ def test_z_bracket_other_base_gives_same_blank(bracket_model):
     assert b.outline.length == pytest.approx(a.outline.length, rel=1e-12)
 
 
-def test_bad_base_face_is_refused(bracket_model):
+def test_bend_as_base_gives_same_blank_and_bad_bases_are_refused(bracket_model):
+    from exchange.read import read_shape
+    from exchange.sheet import sheet_model
+
     cyl = next(f.index for f in bracket_model.faces if f.kind == "cylinder")
-    with pytest.raises(FlattenError, match="not a plane"):
-        unfold_sheet(bracket_model, thickness=2.0, base=cyl)
+    a = unfold_sheet(bracket_model, thickness=2.0)
+    b = unfold_sheet(bracket_model, thickness=2.0, base=cyl)
+    assert b.area_flat == pytest.approx(a.area_flat, rel=1e-12) and b.base == cyl
+    freeform = sheet_model(read_shape(EXAMPLES / "freeform.step").shape)
+    spline = next(f.index for f in freeform.faces if f.kind == "bspline")
+    with pytest.raises(FlattenError, match="not a plane, cylinder or cone"):
+        unfold_sheet(freeform, thickness=2.0, base=spline)
     with pytest.raises(InvalidInput):
         unfold_sheet(bracket_model, thickness=2.0, base=999)
     with pytest.raises(InvalidInput):
@@ -193,6 +201,38 @@ def test_sharp_bends_unfold_to_the_neutral_surface(name, k):
         assert fp.area_flat == pytest.approx(part.volume / t, rel=1e-9)
     dirs = sorted(b.direction for b in fp.bends)
     assert dirs == (["down", "up"] if name == "Z" else ["down"] * n_bends)
+
+
+@pytest.mark.parametrize("k", [0.0, 0.44, 0.5, 1.0])
+def test_rolled_hopper_unrolls_on_its_neutral_cone(k):
+    """Half a conical hopper, T = 2, radii 60 -> 30 over 40 (outside), ends cut level (not
+    square to the sheet). The blank is the neutral cone between the end planes: an annular
+    sector of angle pi |sin a| whose radii are the neutral cone's slant radii at the ends."""
+    from build123d import Cone, Keep, Plane, split
+
+    t, h, r1, r2 = 2.0, 40.0, 60.0, 30.0
+    a = math.atan((r1 - r2) / h)
+    dr = t / math.cos(a)
+    shell = split(Cone(r1, r2, h) - Cone(r1 - dr, r2 - dr, h), Plane.XZ, keep=Keep.TOP)
+    fp = unfold_sheet(_model_of(shell), thickness=t, k=k)
+    s = math.sin(a)
+    # the outer skin is the base; the neutral cone lies (1 - K) T inside it
+    rn1, rn2 = r1 - (1 - k) * dr, r2 - (1 - k) * dr
+    rho = sorted({round(float(r), 6) for r in arc_centres(*fp.outline.segments())[1] if r == r})
+    assert rho == pytest.approx([rn2 / s, rn1 / s], rel=1e-6)
+    assert fp.area_flat == pytest.approx(0.5 * math.pi * s * ((rn1 / s) ** 2 - (rn2 / s) ** 2), rel=1e-5)
+    if k == 0.5:
+        assert fp.area_flat == pytest.approx(shell.volume / t, rel=1e-5)
+
+
+def test_rolled_duct_unrolls_at_the_neutral_radius():
+    from build123d import Cylinder, Keep, Plane, split
+
+    t, ro, length, k = 2.0, 50.0, 100.0, 0.44
+    shell = split(Cylinder(ro, length) - Cylinder(ro - t, length), Plane.XZ, keep=Keep.TOP)
+    fp = unfold_sheet(_model_of(shell), thickness=t, k=k)
+    x0, y0, x1, y1 = fp.outline.bbox()
+    assert sorted([x1 - x0, y1 - y0]) == pytest.approx(sorted([math.pi * (ro - t + k * t), length]), rel=1e-9)
 
 
 def test_slot_as_wide_as_the_sheet_is_not_a_bend():

@@ -191,7 +191,14 @@ def _local_map(f, thickness: float, k_ansi: float):
             raise FlattenError(f"face {f.index}: zero neutral radius (sharp bend with K = 0)")
         return lambda uv: unroll.cylinder_uv(uv, f.radius, forward=f.forward, flat_radius=rn)
     if f.kind == "cone":
-        return lambda uv: unroll.cone_uv(uv, f.radius, f.semi_angle, forward=f.forward)
+        d, shift, ref = _cone_neutral(f, thickness, k_ansi)
+
+        def cone_map(uv, f=f, shift=shift, ref=ref):
+            q = np.array(uv, dtype=float)
+            q[:, 1] -= shift
+            return unroll.cone_uv(q, ref, f.semi_angle, forward=f.forward)
+
+        return cone_map
     raise FlattenError(f"face {f.index} is a {f.kind} surface joined smoothly to the sheet; "
                        "only planes, cylinders and cones unroll exactly")
 
@@ -307,6 +314,68 @@ def _bridge(boundary, bridges, gap: float = CHAIN_GAP) -> None:
                 break
 
 
+def _wall_shift(f, e, thickness: float, ka: float) -> float:
+    """How far (mm, positive = into the face) an oblique cut wall moves the flat boundary.
+
+    The blank ends where the wall meets the neutral surface, not where the skin's normal
+    through the skin's edge would meet it: with the wall at an angle ``phi`` between its normal
+    and the skin's outward normal, the two differ by ``-delta cot(phi)`` along the skin (0 for
+    a square cut). ``delta`` is the neutral surface's depth under this skin: ``K T`` under an
+    inner (concave) bend surface, ``(1 - K) T`` under an outer one, ``T / 2`` under a plane.
+    """
+    if len(e.faces) != 2 or not e.angle == e.angle:
+        return 0.0
+    sn = math.sin(e.angle)
+    if sn < 0.1:
+        return 0.0
+    if f.kind in ("cylinder", "cone"):
+        delta = (ka if _concave(f) else 1.0 - ka) * thickness
+    else:
+        delta = 0.5 * thickness
+    cot = math.cos(e.angle) / sn
+    return 0.0 if abs(cot) < 1e-12 else -delta * cot
+
+
+def _offset_polyline(xy: np.ndarray, shift: float) -> np.ndarray:
+    """Move a polyline by ``shift`` to its left (the face side of a wire edge)."""
+    d = np.diff(xy, axis=0)
+    d /= np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    t = np.empty_like(xy)
+    t[0], t[-1] = d[0], d[-1]
+    if len(xy) > 2:
+        m = d[:-1] + d[1:]
+        t[1:-1] = m / np.maximum(np.linalg.norm(m, axis=1), 1e-300)[:, None]
+
+        def turn(v, ang):
+            c, s_ = math.cos(ang), math.sin(ang)
+            return np.array([c * v[0] - s_ * v[1], s_ * v[0] + c * v[1]])
+
+        # end tangents: the end chord turned back by half the turn to its neighbour (exact on
+        # uniformly sampled circles, so offset arcs stay arcs)
+        a0 = math.atan2(d[0, 0] * d[1, 1] - d[0, 1] * d[1, 0], float(d[0] @ d[1]))
+        a1 = math.atan2(d[-2, 0] * d[-1, 1] - d[-2, 1] * d[-1, 0], float(d[-2] @ d[-1]))
+        t[0], t[-1] = turn(d[0], -0.5 * a0), turn(d[-1], 0.5 * a1)
+    left = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    return xy + shift * left
+
+
+def _reconnect(boundary, ends, gap: float = CHAIN_GAP) -> None:
+    """Close the corners that moving boundary edges (oblique walls) opened, with short lines."""
+    from scipy.spatial import cKDTree
+
+    if not boundary:
+        return
+    starts = np.array([e[0] for e in ends])
+    tree = cKDTree(starts)
+    extra = []
+    for i, (_, end0) in enumerate(ends):
+        for j in tree.query_ball_point(end0, gap):
+            a, b = boundary[i][0][-1], boundary[j][0][0]
+            if j != i and np.linalg.norm(a - b) > gap:
+                extra.append((np.stack([a, b]), "line"))
+    boundary.extend(extra)
+
+
 def _drop_spikes(v: np.ndarray, b: np.ndarray, eps: float = 1e-9):
     """Remove vertices where a closed line contour turns straight back (zero-width spikes)."""
     changed = True
@@ -327,6 +396,25 @@ def _drop_spikes(v: np.ndarray, b: np.ndarray, eps: float = 1e-9):
                 changed = True
                 break
     return v, b
+
+
+def _cone_neutral(f, thickness: float, k_ansi: float):
+    """Offset of a conical skin face to the neutral surface, in its own parameters.
+
+    Moving a cone ``(R + v sin a) e_r + v cos a Z`` by ``d`` along ``cos a e_r - sin a Z``
+    gives the cone of the same semi-angle with reference radius ``R + d / cos a``, the point
+    ``(u, v)`` landing at ``(u, v - d tan a)``. ``d`` goes into the material: ``K T`` from an
+    inner (concave) skin, ``(1 - K) T`` from an outer one. Returns (d, v shift, new radius).
+    """
+    a = f.semi_angle
+    concave = _concave(f)
+    delta = (k_ansi if concave else 1.0 - k_ansi) * thickness
+    sigma = (1.0 if f.forward else -1.0) * (1.0 if _direct(f) else -1.0)
+    d = -delta * sigma
+    ref = f.radius + d / math.cos(a)
+    if ref < 0:
+        raise FlattenError(f"face {f.index}: the neutral cone passes its apex; wrong --thickness?")
+    return d, d * math.tan(a), ref
 
 
 def _poly_area(xy: np.ndarray) -> float:
@@ -453,14 +541,19 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
     ka = ansi_k(k, convention)
     faces = model.faces
     if base is None:
-        planes = [f for f in faces if f.kind == "plane"]
-        if not planes:
-            raise FlattenError("the part has no planar face to unfold from")
-        base = max(planes, key=lambda f: f.area).index
+        # the largest skin plane; for rolled shells (ducts, hoppers) without one, the largest
+        # cylinder or cone; failing both, the largest plane of any kind
+        skins = _sheet_planes(faces, thickness)
+        cands = ([f for f in faces if f.index in skins]
+                 or [f for f in faces if f.kind in ("cylinder", "cone")]
+                 or [f for f in faces if f.kind == "plane"])
+        if not cands:
+            raise FlattenError("the part has no plane, cylinder or cone to unfold from")
+        base = max(cands, key=lambda f: f.area).index
     if not (0 <= base < len(faces)):
         raise InvalidInput(f"base face {base} out of range 0..{len(faces) - 1}")
-    if faces[base].kind != "plane":
-        raise FlattenError(f"base face {base} is a {faces[base].kind}, not a plane")
+    if faces[base].kind not in ("plane", "cylinder", "cone"):
+        raise FlattenError(f"base face {base} is a {faces[base].kind}, not a plane, cylinder or cone")
 
     smooth = {}
     for ei, e in enumerate(model.edges):
@@ -510,7 +603,7 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
         pb = unroll.apply_rigid(maps[b](uses[b][ei].uv), *rigid[b])[::-1]
         closure = max(closure, float(np.abs(pa - pb).max()), )
 
-    face_xy, boundary, report = {}, [], []
+    face_xy, boundary, report, ends = {}, [], [], []
     for fi in order:
         f = faces[fi]
         wires_xy = []
@@ -530,12 +623,15 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
                 inside = len(e.faces) == 2 and all(x in skin for x in e.faces) and u.edge in links
                 seam = len(e.faces) == 2 and e.faces[0] == e.faces[1]
                 if not inside and not seam:
-                    boundary.append((xy, u.kind))
+                    shift = _wall_shift(f, e, thickness, ka)
+                    boundary.append((_offset_polyline(xy, shift) if shift else xy, u.kind))
+                    ends.append((xy[0], xy[-1]))
             wires_xy.append(np.concatenate(pts))
         face_xy[fi] = wires_xy
         flat = sum(_poly_area(w) for w in wires_xy)
         report.append({"face": fi, "class": f.kind, "area_3d": f.area, "area_flat": abs(flat)})
 
+    _reconnect(boundary, ends)
     _bridge(boundary, bridges)
     polys = [p for p, _ in boundary]
     loops, opens = chain_loops(polys)
@@ -554,10 +650,12 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
     area_flat = outline.area - sum(c.area for c in inner)
 
     bends, area_neutral = [], 0.0
+    flat_area = {r["face"]: r["area_flat"] for r in report}
     for fi in order:
         f = faces[fi]
         if f.kind != "cylinder":
-            area_neutral += f.area
+            # planes as they are; cones are unrolled on their neutral cone already
+            area_neutral += f.area if f.kind == "plane" else flat_area[fi]
             continue
         concave = _concave(f)
         r_in = f.radius if concave else f.radius - thickness
