@@ -45,7 +45,7 @@ from cam.cutters import Cutter, parse_cutter
 from cam.errors import CutterError, InvalidInput
 from cam.toolpath import Toolpath
 
-__all__ = ["Job", "Tool", "Operation", "load_job", "parse_job", "run_job", "OP_KINDS"]
+__all__ = ["Job", "Tool", "Operation", "load_job", "parse_job", "run_job", "pocket_feature", "OP_KINDS"]
 
 OP_KINDS = ("face", "profile", "pocket", "drill", "helix")
 _MACHINE_KEYS = {"profile", "post", "units", "safe_z", "clearance"}
@@ -214,6 +214,26 @@ def _select_holes(holes, o: dict):
     return out
 
 
+def pocket_feature(p, cutter: Cutter, *, top_z: float, final_z: float | None = None, **options) -> Toolpath:
+    """Clear one pocket feature (``boundary``, ``islands``, ``island_tops``, ``floor``).
+
+    Islands lower than ``top_z`` are cleared over down to their tops first (the levels above
+    an island treat its footprint as pocket), then the pocket continues around them.
+    """
+    from cam.ops import pocket
+
+    final = p.floor if final_z is None else float(final_z)
+    tops = list(getattr(p, "island_tops", ()) or [top_z] * len(p.islands))
+    # heights where the set of islands changes, from the top down
+    cuts = sorted({t for t in tops if final < t < top_z}, reverse=True)
+    paths, z_hi = [], top_z
+    for z_lo in cuts + [final]:
+        islands = [c for c, t in zip(p.islands, tops) if t >= z_hi - 1e-9]
+        paths.append(pocket([p.boundary, *islands], cutter, top_z=z_hi, final_z=z_lo, **options))
+        z_hi = z_lo
+    return Toolpath.concat(paths)
+
+
 def run_job(job: Job, part) -> tuple[Toolpath, dict]:
     """All operations of ``job`` on ``part``, in order, joined into one tool path.
 
@@ -231,7 +251,7 @@ def run_job(job: Job, part) -> tuple[Toolpath, dict]:
         An operation whose features are missing (no outline, no pockets, no matching holes),
         or whose options its operation rejects.
     """
-    from cam.ops import Feeds, Tabs, drill, face, helix, pocket, profile
+    from cam.ops import Feeds, Tabs, drill, face, helix, profile
     from cam.ops.drill import Hole
     from cam.ops.link import nearest_order
 
@@ -268,10 +288,9 @@ def run_job(job: Job, part) -> tuple[Toolpath, dict]:
                 top_o = o.pop("top_z", None)
                 order = nearest_order(part.pockets,
                                       lambda p, q: (p, p.boundary.vertices[0], p.boundary.vertices[0]), pos)
-                sub = [pocket(p.region, t.cutter, top_z=float(top_o if top_o is not None else max(p.top, top)
-                                                               if p.top >= part.top_z - 1e-9 else p.top),
-                              final_z=float(final if final is not None else p.floor), feeds=feeds,
-                              name=op.name, **o) for p in order]
+                sub = [pocket_feature(p, t.cutter, top_z=float(top_o if top_o is not None else max(p.top, top)
+                                                                if p.top >= part.top_z - 1e-9 else p.top),
+                                      final_z=final, feeds=feeds, name=op.name, **o) for p in order]
                 tp = Toolpath.concat(sub)
                 n = len(sub)
             else:

@@ -220,7 +220,7 @@ def _hms(s: float) -> str:
 def _single_op(part, op, *, tool, stepover, stepdown, feed, plunge, rpm, safe_z, side, direction, tabs,
                tab_width, tab_height, lead_in, lead_out, finish_allowance, entry, pattern, peck, depth, up):
     from cam.errors import InvalidInput
-    from cam.ops import Feeds, Tabs, drill, face, helix, pocket, profile
+    from cam.ops import Feeds, Tabs, drill, face, helix, profile
     from cam.ops.drill import Hole
     from cam.toolpath import Toolpath
 
@@ -245,9 +245,11 @@ def _single_op(part, op, *, tool, stepover, stepdown, feed, plunge, rpm, safe_z,
             raise InvalidInput("the part has no pockets", path=part)
         if pattern == "oneway":
             raise click.BadParameter("pocket patterns are offset and zigzag", param_hint="--pattern")
-        paths = [pocket(p.region, tool, top_z=max(p.top, top) if p.top >= f.top_z - 1e-9 else p.top,
-                        final_z=p.floor, stepover=so, stepdown=stepdown, pattern=pattern or "offset",
-                        entry=entry, finish_allowance=finish_allowance, direction=direction, feeds=feeds)
+        from cam.job import pocket_feature
+
+        paths = [pocket_feature(p, tool, top_z=max(p.top, top) if p.top >= f.top_z - 1e-9 else p.top,
+                                stepover=so, stepdown=stepdown, pattern=pattern or "offset", entry=entry,
+                                finish_allowance=finish_allowance, direction=direction, feeds=feeds)
                  for p in f.pockets]
         tp = Toolpath.concat(paths)
     else:

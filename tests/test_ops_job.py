@@ -62,3 +62,20 @@ def test_missing_features(feats):
     j = parse_job({"tools": TOOLS, "operations": [{"op": "pocket", "stepover": 9}]})
     with pytest.raises(InvalidInput, match="pocket 1.*exceeds"):
         run_job(j, feats)
+
+
+def test_low_island_is_cleared_over_then_pocketed_around():
+    from cam.contour import circle, rectangle
+    from cam.cutters import Flat
+    from cam.job import pocket_feature
+    from cam.ops import Feeds
+    from exchange.features import Pocket
+    from ops_helpers import trace_at
+
+    p = Pocket(rectangle(0, 0, 40, 30), (circle((20, 15), 5),), floor=0.0, top=10.0, island_tops=(6.0,))
+    tp = pocket_feature(p, Flat(4), top_z=10.0, stepover=1.6, stepdown=2, feeds=Feeds(safe_z=15))
+    assert tp.end[:, 2].min() == pytest.approx(0.0)
+    above = trace_at(tp, 6.0, step=0.1)   # the level at the island top clears over the island
+    below = trace_at(tp, 4.0, step=None)  # lower levels keep one radius off it
+    assert np.hypot(above[:, 0] - 20, above[:, 1] - 15).min() < 1.0
+    assert np.hypot(below[:, 0] - 20, below[:, 1] - 15).min() >= 5 + 2 - 1e-6
