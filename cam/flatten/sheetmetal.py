@@ -8,6 +8,12 @@ spanning tree of the face graph (breadth first from the base). Skin edges whose 
 not in the skin (the thickness walls of the outline, holes and cut-outs) make up the flat
 pattern's contours.
 
+Also handled: rolled cones (unrolled on the neutral cone, the skin cone offset into the
+material), sharp zero-radius bends (the neutral fibre turns a corner: ``2 K T tan(theta/2)``
+more than the inner skin), and cut walls that are not square to the sheet (the blank edge is
+where the wall meets the neutral surface). The result is the area of the part's neutral
+surface; for K = 0.5 (the mid surface) it equals volume / T, the check the tests use.
+
 K-factor conventions: ANSI/ISO measure the neutral fibre from the inner surface as a fraction
 of T (``r_n = r + K T``, typically 0.3 ... 0.5); DIN 6935 measures it as a fraction of T/2
 (``r_n = r + K_DIN T / 2``), so ``K_DIN = 2 K_ANSI``.
@@ -520,7 +526,8 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
     convention : {"ansi", "din"}, keyword-only
         K-factor convention; ``din`` values are twice the ANSI ones.
     base : int, optional, keyword-only
-        Face index to keep fixed (default: the largest planar face).
+        Face index to keep fixed (default: the largest skin plane, i.e. a plane with another
+        one T behind it; for rolled parts without one, the largest cylinder or cone).
     smooth_angle : float, keyword-only
         Faces whose normals differ by less than this (rad) across an edge are one skin.
 
@@ -531,8 +538,9 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
     Raises
     ------
     FlattenError
-        No planar face, a base face that is not planar, a non-developable face in the skin, or
-        boundary edges that do not close into loops.
+        No plane, cylinder or cone to start from, a base face of another kind, a
+        non-developable face joined smoothly to the skin, or boundary edges that do not close
+        into loops.
     InvalidInput
         Non-positive thickness or a K-factor outside the sheet.
     """
