@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cam import tolerances
 from cam.contour import Contour
 from cam.errors import FlattenError, InvalidInput
 from cam.flatten import unroll
-from cam import tolerances
 from cam.tolerances import CHAIN_GAP
 
 log = logging.getLogger(__name__)
