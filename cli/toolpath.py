@@ -72,7 +72,8 @@ def estimate_for(tp, machine):
 @click.option("--safe-z", "safe_z", type=LENGTH, default=None,
               help="Rapid height (absolute Z); default 5 mm above the stock top.")
 @click.option("--side", type=click.Choice(["outside", "inside", "on"]), default="outside", show_default=True,
-              help="profile: which side of the outline the tool runs on.")
+              help="profile: which side of the outline the tool runs on (outside: a DXF's inner "
+                   "profiles are cut first, from inside).")
 @click.option("--direction", type=click.Choice(["climb", "conventional"]), default="climb", show_default=True,
               help="Milling direction with an M3 spindle.")
 @click.option("--tabs", "tabs", type=click.IntRange(0), default=0, show_default=True,
@@ -236,10 +237,19 @@ def _single_op(part, op, *, tool, stepover, stepdown, feed, plunge, rpm, safe_z,
         if f.outline is None:
             raise InvalidInput("the part has no outline to profile", path=part)
         final = f.bottom_z if depth is None or Path(part).suffix.lower() == ".dxf" else top - depth
-        tp = profile(f.outline, tool, top_z=top, final_z=final, side=side, direction=direction,
-                     stepdown=stepdown, finish_allowance=finish_allowance,
-                     tabs=Tabs(tabs, tab_width, tab_height) if tabs else None, lead_in=lead_in,
-                     lead_out=lead_out, feeds=feeds)
+        common = dict(top_z=top, final_z=final, direction=direction, stepdown=stepdown,
+                      finish_allowance=finish_allowance, lead_in=lead_in, lead_out=lead_out, feeds=feeds)
+        paths = []
+        if Path(part).suffix.lower() == ".dxf" and side == "outside":
+            # a DXF plate: cut the inner profiles (holes, cut-outs) first, while the plate is whole
+            from cam.ops.link import nearest_order
+
+            inner = nearest_order([p.boundary for p in f.pockets],
+                                  lambda c, q: (c, c.vertices[0], c.vertices[0]), (0.0, 0.0))
+            paths += [profile(c, tool, side="inside", name="profile inside", **common) for c in inner]
+        paths.append(profile(f.outline, tool, side=side, tabs=Tabs(tabs, tab_width, tab_height) if tabs else None,
+                             **common))
+        tp = Toolpath.concat(paths)
     elif op == "pocket":
         if not f.pockets:
             raise InvalidInput("the part has no pockets", path=part)

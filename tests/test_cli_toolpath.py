@@ -92,6 +92,12 @@ def test_dxf_profile_with_depth(tmp_path):
     assert r.exit_code == 0, r.output
     s = json.loads(r.output)
     np.testing.assert_allclose(s["bbox_mm"][:3], [-3, -3, -3], atol=1e-3)
+    # the Ø12 hole is cut first as an inside profile (tool centre on R 3), then the outline
+    assert [o["name"] for o in s["operations"] if not o["name"].endswith("link")] == ["profile inside", "profile"]
+    tp = read_gcode(out.read_text()).toolpath
+    cut = tp.end[~tp.is_rapid & (tp.end[:, 2] == -3)]
+    rr = np.hypot(cut[:, 0] - 25, cut[:, 1] - 15)
+    assert np.any(np.abs(rr - 3.0) < 1e-2)
     r = _run(["toolpath", str(dxf), "-o", str(out), "--op", "pocket", "--depth", "3", "--json"])
     assert r.exit_code == 0, r.output
     tp = read_gcode(out.read_text()).toolpath
