@@ -220,3 +220,9 @@ def test_arc_without_axis_words_is_a_full_circle_with_warning():
     prog = read_gcode("G0 X10\nG3 I-10 J0 F100\n")
     assert prog.toolpath.lengths()[-1] == pytest.approx(2 * math.pi * 10)
     assert prog.warnings and prog.warnings[0][0] == 2
+
+
+def test_parameters_and_subroutines_are_skipped_with_a_warning():
+    prog = read_gcode("#1=5\nG0 X[#1*2]\no100 sub\nG0 X1\n")
+    assert [n for n, _ in prog.warnings] == [1, 2, 3]
+    assert prog.toolpath.end[:, 0].tolist() == [1.0]

@@ -296,6 +296,10 @@ def read_gcode(text_or_lines: str | Iterable[str], *, path: str | None = None) -
         if code[0] in "$[":
             warnings.append((n, f"controller command {code.split()[0]!r} ignored"))
             continue
+        if "#" in code or "[" in code or code[:1] in "Oo":
+            warnings.append((n, "parameters, expressions and O-word subroutines are not supported; "
+                                "line skipped"))
+            continue
         words = _WORD_RE.findall(code)
         rest = _WORD_RE.sub("", code).strip()
         if rest:
