@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from cam.errors import InvalidInput
-from cam.toolpath import PLANE_AXES, Motion, Toolpath
+from cam.toolpath import PLANE_AXES, Toolpath
 
 __all__ = ["estimate", "Estimate", "trapezoid_time", "GRBL_DEFAULTS", "arc_segments"]
 
