@@ -231,14 +231,7 @@ def emit(toolpath: Toolpath, *, post: str | Post = "grbl", units: str | Units = 
     yield out(f"G0 Z{fmt.num(safe_z)}")
     last["Z"] = fmt.num(safe_z)
     state["motion"] = "G0"
-    # the path's first move starts at tp.start: get there (over the top, then down)
-    if len(tp):
-        sx, sy, sz = (fmt.num(v) for v in tp.start)
-        yield out(f"X{sx} Y{sy}")
-        last.update(X=sx, Y=sy)
-        if sz != last["Z"]:
-            yield out(f"Z{sz}")
-            last["Z"] = sz
+    need_start = len(tp) > 0
 
     n = len(tp)
     starts = tp.starts
@@ -260,6 +253,17 @@ def emit(toolpath: Toolpath, *, post: str | Post = "grbl", units: str | Units = 
             if state["tool"] is not None or tool != 0:
                 yield from _tool_change(p, fmt, tool, tools, safe_z, state, last, first=state["tool"] is None)
             state["tool"] = tool
+        if need_start:
+            # the path's first move starts at tp.start: get there (over the top, then down),
+            # after the first tool is in the spindle
+            need_start = False
+            sx, sy, sz = (fmt.num(v) for v in tp.start)
+            yield out(f"G0 X{sx} Y{sy}" if state["motion"] != "G0" else f"X{sx} Y{sy}")
+            state["motion"] = "G0"
+            last.update(X=sx, Y=sy)
+            if sz != last["Z"]:
+                yield out(f"Z{sz}")
+                last["Z"] = sz
         sp = float(tp.spindle[i])
         kind = int(tp.kind[i])
         if sp != state["spindle"] and (kind != Motion.RAPID or sp == 0.0 or i in canned_moves):
