@@ -631,7 +631,10 @@ def unfold_sheet(model, *, thickness: float, k: float = DEFAULT_K, convention="a
                 inside = len(e.faces) == 2 and all(x in skin for x in e.faces) and u.edge in links
                 seam = len(e.faces) == 2 and e.faces[0] == e.faces[1]
                 if not inside and not seam:
-                    shift = _wall_shift(f, e, thickness, ka)
+                    wall = [faces[x] for x in e.faces if x != fi]
+                    # B-spline walls (often fitted relief faces) give noisy normals: left square
+                    shift = _wall_shift(f, e, thickness, ka) if wall and wall[0].kind in (
+                        "plane", "cylinder", "cone") else 0.0
                     boundary.append((_offset_polyline(xy, shift) if shift else xy, u.kind))
                     ends.append((xy[0], xy[-1]))
             wires_xy.append(np.concatenate(pts))
