@@ -308,6 +308,8 @@ class BSpline:
         while len(hd) < order + 1:
             hd.append(np.zeros_like(hd[0]))
         a = [x[:, :-1] for x in hd]
+        if not self.rational:
+            return a  # the weight row is 1 and its derivatives 0 (up to rounding: skip it)
         w = [x[:, -1:] for x in hd]
         out = []
         for k in range(order + 1):

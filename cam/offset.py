@@ -583,7 +583,7 @@ def curve_to_contour(curve, *, tol: float = tolerances.OFFSET_SPLINE, closed: bo
     """A planar B-spline/NURBS/Bezier curve as a line/arc contour within ``tol`` (mm).
 
     The curve is sampled so that its polyline is within ``tol / 4``, and arcs are fitted through
-    the samples within ``tol / 2``: every point of the contour is within ``tol`` of the curve.
+    the samples within ``tol / 2``: every point of the contour is within ``3 tol / 4`` of the curve.
     ``closed``: default, closed when the curve's end points coincide within 1e-9 of its size.
     """
     from cam.curves import Bezier, BSpline
@@ -607,9 +607,9 @@ def curve_to_contour(curve, *, tol: float = tolerances.OFFSET_SPLINE, closed: bo
 def offset_curve(curve, distance: float, *, tol: float = tolerances.OFFSET_SPLINE) -> list[Contour]:
     """Trimmed offset of a planar B-spline/NURBS/Bezier curve, as exact offsets of a line/arc fit.
 
-    The curve is first replaced by lines and arcs within ``tol / 2`` (:func:`curve_to_contour`);
+    The curve is first replaced by lines and arcs within ``3 tol / 4`` (:func:`curve_to_contour`);
     that contour is offset exactly, so every output point lies at ``|distance|`` from the curve
-    within ``tol / 2``, however far ``distance`` exceeds the curve's smallest radius of curvature.
+    within ``tol``, however far ``distance`` exceeds the curve's smallest radius of curvature.
 
     Parameters, sign convention and return value are those of :func:`offset` (a curve whose ends
     meet is closed; positive = outward there, left of travel for open curves).

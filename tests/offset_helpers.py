@@ -50,7 +50,8 @@ def clipper_offset(contours, d):
 
     pc = pyclipper.PyclipperOffset(2.0, CLIP_ARC_TOL * CLIP_SCALE)
     for c in contours:
-        path = np.round(c.sample(5e-5) * CLIP_SCALE).astype(np.int64).tolist()
+        pts = c.sample(5e-5) if np.any(c.bulges) else c.vertices
+        path = np.round(pts * CLIP_SCALE).astype(np.int64).tolist()
         pc.AddPath(path, pyclipper.JT_ROUND, pyclipper.ET_CLOSEDPOLYGON)
     return [np.array(r, float) / CLIP_SCALE for r in pc.Execute(d * CLIP_SCALE)]
 
