@@ -302,5 +302,7 @@ def test_corpus_sheet_metal_flat_area_equals_neutral_area(row, corpus):
         fp47 = unfold_sheet(m, thickness=t, k=0.47)
         x0, y0, x1, y1 = fp47.outline.bbox()
         mine = sorted([x1 - x0, y1 - y0])
-        # within 1 mm everywhere, within 0.01 mm on all but the Center bracket
-        assert mine == pytest.approx(sw, abs=1.0)
+        # within 0.01 mm, except the Center bracket (0.44 / 0.88 mm larger: SolidWorks' flat
+        # pattern there seems to use other bend data for some bends; volume/T agrees with ours)
+        tol = 1.0 if "Center_bracket" in row["file"] else 0.01
+        assert mine == pytest.approx(sw, abs=tol)
