@@ -4,8 +4,9 @@ Reading takes LINE, ARC, CIRCLE, LWPOLYLINE, POLYLINE (2D), SPLINE and ELLIPSE e
 model space (optionally of chosen layers), converts them to millimetres from the drawing's
 ``$INSUNITS`` and chains them end to end into contours. End points closer than ``gap`` are
 joined; every join that needed more than :data:`~cam.tolerances.POINT` is reported in
-:attr:`DxfProfile.gaps`, so a user sees what was closed. Splines and ellipses become polylines
-within ``chord`` (they are the only entities that are approximated).
+:attr:`DxfProfile.gaps`, so a user sees what was closed. Splines become lines and arcs within ``chord``
+(B-spline evaluation and an arc fit), ellipses polylines within ``chord``: they are the only
+entities that are approximated.
 
 Writing puts each contour on a named layer as an LWPOLYLINE whose bulges are the arcs, so the
 arcs survive exactly (ezdxf writes R2010 files; ``$INSUNITS`` = 4, millimetres).
@@ -128,6 +129,10 @@ def _entity_pieces(e, chord: float):
         if e.is_2d_polyline and float(e.dxf.extrusion[2]) < 0:
             bul = -bul
         return [(pts, bul, bool(e.is_closed))]
+    if kind == "SPLINE":
+        got = _spline_as_arcs(e, chord)
+        if got is not None:
+            return got
     if kind in ("SPLINE", "ELLIPSE"):
         pts = np.array([_xy(p) for p in e.flattening(chord)]).reshape(-1, 2)
         closed = len(pts) > 2 and np.hypot(*(pts[-1] - pts[0])) <= chord
@@ -135,6 +140,25 @@ def _entity_pieces(e, chord: float):
             pts = pts[:-1]
         return [(pts, np.zeros(len(pts)), bool(closed))]
     return None
+
+
+def _spline_as_arcs(e, chord: float):
+    """A planar SPLINE as lines and arcs (our B-spline + arc fit); None when it is not planar in XY."""
+    from cam.curves import BSpline
+    from cam.errors import CamError
+    from cam.offset import curve_to_contour
+
+    tool = e.construction_tool()
+    ctrl = np.array([[p[0], p[1], p[2]] for p in tool.control_points], float)
+    if len(ctrl) < 2 or np.ptp(ctrl[:, 2]) > 1e-9 * max(np.ptp(ctrl[:, :2]), 1.0):
+        return None
+    w = np.asarray(tool.weights(), float) if tool.is_rational else None
+    try:
+        curve = BSpline(ctrl[:, :2], np.asarray(tool.knots(), float), int(tool.degree), w)
+        c = curve_to_contour(curve, tol=chord * 4.0 / 3.0)  # within 3/4 of its tol: ``chord``
+    except CamError:
+        return None
+    return [(c.vertices, c.bulges if c.closed else c.bulges.copy(), c.closed)]
 
 
 def _arc_point(e, deg: float):
