@@ -247,7 +247,8 @@ def flatten_file(part, *, mode="auto", k=DEFAULT_K, convention="ansi", thickness
         return FlatResult(pieces=pieces, report={"file": str(part), **rep})
     model = sheet_model(p.shape, path=p.path)
     t = thickness if thickness is not None else estimate_thickness(model)
-    report = {"file": str(part), "faces_total": len(model.faces)}
+    report = {"file": str(part), "faces_total": len(model.faces),
+              "thickness_source": "given" if thickness is not None else "estimated"}
     pieces = None
     if mode in ("auto", "sheet"):
         if model.volume > 0 and t > 0:
