@@ -114,9 +114,12 @@ def main(argv=None):
             peer = numpy_stamping(sub, cutter, stock, res)
             t_peer = time.perf_counter() - t0
             dz = peer.z - ours.z
+            # cells both reached (a cell centre exactly at the cutter radius is a tie either way)
+            both = peer.z < peer.z_top
             print(f"{'':10s} on {len(sub)} moves: chipload {t_ours:.2f} s, numpy stamping {t_peer:.2f} s "
-                  f"-> ratio {t_peer / t_ours:.1f}x; stamping higher than exact by up to "
-                  f"{dz.max():.2e} mm, lower by {max(0.0, -dz.min()):.1e} mm")
+                  f"-> ratio {t_peer / t_ours:.1f}x; where both cut, stamping is higher than exact by "
+                  f"up to {dz[both].max():.2e} mm, lower by {max(0.0, -dz.min()):.1e} mm; "
+                  f"{int(np.count_nonzero(~both & (ours.z < ours.z_top)))} rim cells only we cut")
     # the part side
     from cam.sim.compare import compare
     from cam.sim.raster import part_surface

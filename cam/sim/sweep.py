@@ -272,6 +272,11 @@ def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nba
                         hi = min(L, s + c)
                         if lo > hi:
                             continue
+                        # cheap lower bound first: the lowest tip height plus the profile at the
+                        # XY distance to the move; cells already below it cannot be cut
+                        dd = s if s < 0.0 else (s - L if s > L else 0.0)
+                        if z[i, j] <= zmin_move + _profile(code, R, rc, k, math.sqrt(dd * dd + w2)):
+                            continue
                         if code == 2:
                             sig = _bull_polish(R, rc, m, w2, c, _bull_guess(tab, R, w2, it0, ft, m))
                         else:
