@@ -25,6 +25,8 @@ DEFAULT_MAX_STRAIN = 0.005
 PIECE_GAP = 10.0
 #: auto mode takes a part for sheet metal when its flat area is volume/T within this fraction
 SHEET_AREA_TOL = 0.02
+#: ... and when its thickness is at most this fraction of the blank's smaller extent
+SHEET_MAX_T_RATIO = 0.2
 
 
 @dataclass
@@ -59,6 +61,12 @@ def _sheet(model, *, thickness, k, convention, base, strict=False):
     from cam.flatten.sheetmetal import unfold_sheet
 
     fp = unfold_sheet(model, thickness=thickness, k=k, convention=convention, base=base)
+    x0, y0, x1, y1 = fp.outline.bbox()
+    if strict and thickness > SHEET_MAX_T_RATIO * min(x1 - x0, y1 - y0):
+        # any prism is a "sheet" as thick as it is long; a blank thinner than its own
+        # thickness is not what sheet metal means
+        raise FlattenError(f"thickness {thickness:g} mm is more than {SHEET_MAX_T_RATIO:g} of the blank's "
+                           f"width {min(x1 - x0, y1 - y0):.3g} mm: not sheet metal")
     if strict and model.volume > 0:
         # a sheet's volume is T times its mid surface; a block or a part with sharp
         # (zero-radius) bends fails this by far more than the K-factor could explain
@@ -69,7 +77,6 @@ def _sheet(model, *, thickness, k, convention, base, strict=False):
     bends = [(b.line, b.direction) for b in fp.bends]
     marks = [z for b in fp.bends for z in b.zone]
     piece = Piece(outline=fp.outline, inner=list(fp.inner), bends=bends, marks=marks)
-    x0, y0, x1, y1 = fp.outline.bbox()
     rep = {
         "mode": "sheet", "thickness": fp.thickness, "k_factor": k, "k_convention": convention,
         "k_factor_ansi": fp.k_ansi, "base_face": fp.base, "flat_size": [x1 - x0, y1 - y0],
