@@ -294,20 +294,39 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
         indeg[int(ne[e])] = indeg.get(int(ne[e]), 0) + 1
 
     def walk(e0):
+        """Follow slices end to start; on a dead end back up (a short slice on a near-tangent loop can
+        pass the distance test by rounding) and take the next candidate at an earlier node."""
         chain = [e0]
+        alts: list[list[int]] = [[]]
         used[e0] = True
+        backs = 0
         while True:
             cur = chain[-1]
             if closed and ne[cur] == ns[e0]:
                 return chain, True
             cand = [e for e in out_edges.get(int(ne[cur]), []) if not used[e]]
-            if not cand:
-                return chain, (ne[cur] == ns[e0])
-            # prefer the slice that continues the same raw segment, then the next raw segment
-            cand.sort(key=lambda e: (owner[e] - owner[cur]) % n)
-            nxt = cand[0]
-            used[nxt] = True
-            chain.append(nxt)
+            if cand:
+                # prefer the slice continuing the same raw segment, then the next raw segment
+                cand.sort(key=lambda e: (owner[e] - owner[cur]) % n)
+                used[cand[0]] = True
+                chain.append(cand[0])
+                alts.append(cand[1:])
+                continue
+            if not closed or ne[cur] == ns[e0]:
+                return chain, bool(ne[cur] == ns[e0])
+            # back up: drop slices (they stay used) until a node offers another way on
+            while len(chain) > 1 and backs < 32:
+                chain.pop()
+                rest = [e for e in alts.pop() if not used[e]]
+                backs += 1
+                if rest:
+                    used[rest[0]] = True
+                    chain.append(rest[0])
+                    alts.append(rest[1:])
+                    break
+            else:
+                log.debug("dead end at %s after %d slices", ends[cur], len(chain))
+                return chain, False
 
     pieces: list[Contour] = []
     order = list(range(m))
