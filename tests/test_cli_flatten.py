@@ -108,6 +108,8 @@ def test_k_convention_din_doubles_k(tmp_path):
     ([str(BRACKET), "--mode", "sheet", "--base", "99"], "out of range"),
     ([str(EXAMPLES / "freeform.step"), "--mode", "sheet", "--base", "2"], "not a plane, cylinder or cone"),
     ([str(EXAMPLES / "freeform.step")], "not developable"),
+    ([str(EXAMPLES / "freeform.step"), "--mode", "sheet"], "not sheet metal"),
+    ([str(EXAMPLES / "prismatic.step"), "--mode", "sheet"], "not"),
 ])
 def test_flatten_errors_are_one_line_exit_1(tmp_path, capsys, args, msg):
     from cli.main import main
