@@ -68,12 +68,12 @@ def _sheet(model, *, thickness, k, convention, base, strict=False):
         raise FlattenError(f"thickness {thickness:g} mm is more than {SHEET_MAX_T_RATIO:g} of the blank's "
                            f"width {min(x1 - x0, y1 - y0):.3g} mm: not sheet metal")
     if strict and model.volume > 0:
-        # a sheet's volume is T times its mid surface; a block or a part with sharp
-        # (zero-radius) bends fails this by far more than the K-factor could explain
+        # a sheet's volume is T times its mid surface; a part of several thicknesses fails
+        # this by far more than the K-factor could explain
         mid = model.volume / thickness
         if abs(fp.area_flat - mid) > SHEET_AREA_TOL * mid:
             raise FlattenError(f"unfolded area {fp.area_flat:.1f} mm2 is not volume/T = {mid:.1f} mm2: "
-                               "not a constant-thickness sheet with round bends")
+                               "not a constant-thickness sheet")
     bends = [(b.line, b.direction) for b in fp.bends]
     marks = [z for b in fp.bends for z in b.zone]
     piece = Piece(outline=fp.outline, inner=list(fp.inner), bends=bends, marks=marks)
