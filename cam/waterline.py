@@ -60,29 +60,27 @@ def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, 
         dx = step if edir[k] == 0 else 0.0
         dy = 0.0 if edir[k] == 0 else step
         in0 = B[i, j]
-        # f(s) = drop - z along the edge; the region is f >= 0. Where the drop height is
-        # finite at both nodes, f is continuous and the Illinois variant of regula falsi
-        # converges in a handful of probes; across a silhouette (drop = -inf outside) it
-        # is a jump, found by bisection of the contact test.
-        f0 = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
-                       x0, y0, -np.inf) - z
-        f1 = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
-                       x0 + dx, y0 + dy, -np.inf) - z
+        # f(s) = drop - z along the edge; the region is f >= 0. Where f is smooth the
+        # Illinois variant of regula falsi on the drop height converges in a few probes;
+        # where it jumps (a rim passing over a wall's top edge, a silhouette with drop =
+        # -inf) it is left to bisection of the cheaper contact test.
         if in0:
-            st, ft, sf, ff = 0.0, f0, 1.0, f1
+            st, sf = 0.0, 1.0
         else:
-            st, ft, sf, ff = 1.0, f1, 0.0, f0
+            st, sf = 1.0, 0.0
+        ft = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                       x0 + st * dx, y0 + st * dy, -np.inf) - z
+        ff = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                       x0 + sf * dx, y0 + sf * dy, -np.inf) - z
+        done = False
         if math.isfinite(ft) and math.isfinite(ff):
             side = 0
-            width = 1.0
-            bisect = False
-            for _ in range(120):
-                if bisect:
+            width = abs(st - sf)
+            slow = 0
+            for _ in range(8):
+                sn = sf - ff * (st - sf) / (ft - ff)
+                if not (min(sf, st) < sn < max(sf, st)):
                     sn = 0.5 * (sf + st)
-                else:
-                    sn = sf - ff * (st - sf) / (ft - ff)
-                    if not (min(sf, st) < sn < max(sf, st)):
-                        sn = 0.5 * (sf + st)
                 fn = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
                                x0 + sn * dx, y0 + sn * dy, -np.inf) - z
                 if fn >= 0.0:
@@ -97,24 +95,26 @@ def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, 
                     side = -1
                 w = abs(st - sf)
                 if w * step < 1e-10 or -ff < 1e-12:
+                    done = True
                     break
-                # a flat stretch (the bracket barely shrinks) makes the secant crawl: bisect
-                bisect = w > 0.5 * width
+                # a jump makes the secant crawl: hand over to bisection early
+                if w > 0.5 * width:
+                    slow += 1
+                    if slow == 2:
+                        break
                 width = w
-            f = sf
-        else:
-            lo = 0.0
-            hi = 1.0
+        if not done:
             for _ in range(iters):
-                mid = 0.5 * (lo + hi)
-                t = _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
-                             x0 + mid * dx, y0 + mid * dy, z)
-                if t == in0:
-                    lo = mid
+                if abs(st - sf) * step < 1e-10:
+                    break
+                mid = 0.5 * (sf + st)
+                if _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                            x0 + mid * dx, y0 + mid * dy, z):
+                    st = mid
                 else:
-                    hi = mid
-            # the free end of the bracket: a tip position that does not cut
-            f = hi if in0 else lo
+                    sf = mid
+        # the free end of the bracket: a tip position that does not cut
+        f = sf
         P[k, 0] = x0 + f * dx
         P[k, 1] = y0 + f * dy
     return P
