@@ -148,6 +148,22 @@ def compare(a: Measure, b: Measure, *, rel: float = tolerances.CROSSCHECK_REL,
     return out
 
 
+#: below this file size a fork (about 25 ms) costs more than running the imports one by one
+PARALLEL_MIN_BYTES = 150_000
+
+
+def _parallel_pays(path: str) -> bool:
+    """Fork only for files big enough, with a core to spare, unless CHIPLOAD_CHECK_SERIAL is set."""
+    if not hasattr(os, "fork") or os.environ.get("CHIPLOAD_CHECK_SERIAL"):
+        return False
+    cpus = os.cpu_count() or 1
+    try:
+        idle = os.getloadavg()[0] <= cpus - 1
+    except OSError:
+        idle = True
+    return cpus > 1 and idle and os.path.getsize(path) >= PARALLEL_MIN_BYTES
+
+
 def _import_and_measure(lib: str, path: str, fmt: str) -> Measure:
     from exchange.read import _require_surfaces
 
@@ -247,8 +263,9 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
         Absolute tolerance for each bounding-box coordinate (mm).
     parallel : bool, optional, keyword-only
         Run the cadquery import in a forked child process while build123d imports in this
-        one (default: when ``os.fork`` exists, there is more than one CPU and the environment
-        variable ``CHIPLOAD_CHECK_SERIAL`` is not set). The results are identical either way.
+        one. Default: when ``os.fork`` exists, a second CPU is idle (load average), the file
+        has at least :data:`PARALLEL_MIN_BYTES` and ``CHIPLOAD_CHECK_SERIAL`` is not set. The
+        results are identical either way (a test checks it).
 
     Raises
     ------
@@ -274,7 +291,7 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
     else:
         units = "MM"
     if parallel is None:
-        parallel = hasattr(os, "fork") and (os.cpu_count() or 1) > 1 and not os.environ.get("CHIPLOAD_CHECK_SERIAL")
+        parallel = _parallel_pays(path)
     child = _start_in_child("cadquery", path, fmt) if parallel else None
     outcome: dict = {}
     try:

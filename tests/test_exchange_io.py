@@ -350,3 +350,17 @@ def test_assembly_names_from_a_solidworks_file():
     names = [n for n, _ in read_shape(CORPUS / "openamr__MMP.05.00.00.000_Support_assembly.STEP").solids]
     assert len(names) == 6 and len(set(names)) == 6
     assert sum(n.startswith("Гайка клепальная М4") for n in names) == 5
+
+
+def test_parallel_only_when_it_pays(monkeypatch):
+    from exchange import crosscheck as X
+
+    big, small = CORPUS / "openamr__MMP.02.00.00.001_Base.STEP", CORPUS / "pyocc__sample.igs"
+    monkeypatch.setattr(X.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(X.os, "cpu_count", lambda: 2)
+    assert X._parallel_pays(str(big)) and not X._parallel_pays(str(small))
+    monkeypatch.setattr(X.os, "getloadavg", lambda: (3.0, 3.0, 3.0))
+    assert not X._parallel_pays(str(big))  # no idle core: forking only adds its own cost
+    monkeypatch.setattr(X.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setenv("CHIPLOAD_CHECK_SERIAL", "1")
+    assert not X._parallel_pays(str(big))
