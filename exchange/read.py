@@ -1,9 +1,17 @@
 """Read CAD files into OCP shapes, with every reader status checked.
 
-``read_shape`` is the single entry point used by every command: STEP (units read from the
-file, geometry converted to mm), IGES (OCP's IGES reader: build123d and cadquery have
-none), BREP and STL (a mesh only). A file that yields no shape, or only curves/points when a
-solid or shell was expected, raises :class:`~exchange.errors.ReadFailed`.
+``read_shape`` is the single entry point used by every command: STEP (OCCT's XDE reader:
+assembly instances placed, solids named after their products; geometry converted to mm),
+IGES (OCP's IGES reader: build123d and cadquery have none), BREP and STL (a mesh only). A
+file that yields no shape, or only curves/points when a solid or shell was expected, raises
+:class:`~exchange.errors.ReadFailed`.
+
+``Part.units_in_file`` is what the file declares for its geometry, parsed from the file text:
+the length unit of the STEP ``GLOBAL_UNIT_ASSIGNED_CONTEXT`` (other length units a file
+declares, e.g. for a density, do not count), or IGES global parameters 14/15. Spelling: ``MM``,
+``CM``, ``M``, ``INCH``, ``FOOT``, ``UM``, ``MIL``... OCCT does the conversion to mm itself;
+for IGES chipload corrects OCCT where it misreads the global section (see read_iges_shape).
+All OCCT console output is kept off stdout (:mod:`exchange._occt`).
 """
 from __future__ import annotations
 
