@@ -95,11 +95,6 @@ def lscm(vertices, faces, *, pins=None) -> np.ndarray:
         a, b = loc[:, (k + 2) % 3], loc[:, (k + 1) % 3]
         wr[:, k] = (a[:, 0] - b[:, 0]) * s
         wi[:, k] = (a[:, 1] - b[:, 1]) * s
-    rows = np.repeat(np.arange(nf), 3)
-    cols = f.reshape(-1)
-    Mr = sp.csr_matrix((wr.reshape(-1), (rows, cols)), shape=(nf, nv))
-    Mi = sp.csr_matrix((wi.reshape(-1), (rows, cols)), shape=(nf, nv))
-    A = sp.vstack([sp.hstack([Mr, -Mi]), sp.hstack([Mi, Mr])]).tocsc()
     if pins is None:
         i, j = _farthest_pair(v)
         pos = np.array([[0.0, 0.0], [np.linalg.norm(v[j] - v[i]), 0.0]])
@@ -110,10 +105,26 @@ def lscm(vertices, faces, *, pins=None) -> np.ndarray:
         raise FlattenError("LSCM needs two distinct pinned vertices")
     fixed = np.array([i, j, nv + i, nv + j])
     xfix = np.array([pos[0, 0], pos[1, 0], pos[0, 1], pos[1, 1]])
+    # unknowns: u of every vertex, then v; rows: real part of each triangle, then imaginary.
+    # Real: sum(Wr u - Wi v) = 0, imaginary: sum(Wi u + Wr v) = 0.
+    r = np.repeat(np.arange(nf), 3)
+    c = f.reshape(-1)
+    wr, wi = wr.reshape(-1), wi.reshape(-1)
+    rows = np.concatenate([r, r, r + nf, r + nf])
+    cols = np.concatenate([c, c + nv, c, c + nv])
+    vals = np.concatenate([wr, -wi, wi, wr])
+    # pinned unknowns move to the right-hand side without slicing the sparse matrix
+    colmap = np.full(2 * nv, -1, dtype=np.int64)
     free = np.setdiff1d(np.arange(2 * nv), fixed)
-    Af, Ap = A[:, free], A[:, fixed]
+    colmap[free] = np.arange(len(free))
+    fixpos = np.full(2 * nv, -1, dtype=np.int64)
+    fixpos[fixed] = np.arange(4)
+    isfree = colmap[cols] >= 0
+    Af = sp.csr_matrix((vals[isfree], (rows[isfree], colmap[cols[isfree]])), shape=(2 * nf, len(free)))
+    b = np.zeros(2 * nf)
+    np.add.at(b, rows[~isfree], -vals[~isfree] * xfix[fixpos[cols[~isfree]]])
     N = (Af.T @ Af).tocsc()
-    rhs = -(Af.T @ (Ap @ xfix))
+    rhs = Af.T @ b
     try:
         x = spla.spsolve(N, rhs)
     except RuntimeError as e:  # pragma: no cover - scipy raises on exactly singular factors
