@@ -131,3 +131,18 @@ def test_tool_per_number(tmp_path, capsys):
     assert "T2" in capsys.readouterr().err
     assert main(base + ["--tool", "1=ball:6", "--tool", "flat:6"]) == 2
     assert main(base + ["--tool", "x=ball:6"]) == 2
+
+
+def test_stock_margin_grows_the_part_box(tmp_path, capsys):
+    nc = _write(tmp_path, "good.nc", POCKET)
+    assert main(["simulate", nc, "--part", PART, "--tool", "flat:6", "--stock-margin", "5",
+                 "--resolution", "0.5", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["stock_box_mm"] == pytest.approx([-5, -5, 0, 85, 65, 25], abs=1e-6)
+    # the default resolution: the longer side / 1000
+    assert main(["simulate", nc, "--part", PART, "--tool", "flat:6", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["grid"]["nx"] == 1000 and rep["grid"]["dx_mm"] == pytest.approx(0.08)
+    assert main(["simulate", nc, "--part", PART, "--tool", "flat:6", "--resolution", "1",
+                 "--envelope", "0,0,1"]) == 1
+    assert "envelope must be six" in capsys.readouterr().err

@@ -195,6 +195,8 @@ def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nba
     n = P0.shape[0]
     per = (ny + nbands - 1) // nbands
     RR = R * R
+    # cells within rounding of the rim count as covered, the same way for every kind of move
+    RRe = RR * (1.0 + 4e-9)
     for b in prange(nbands):
         r0 = b * per
         r1 = min(ny, r0 + per)
@@ -207,8 +209,8 @@ def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nba
                 continue
             ylo = min(ay, by) - R
             yhi = max(ay, by) + R
-            i0 = max(r0, int(math.ceil((ylo - y0) / dy - 0.5)))
-            i1 = min(r1 - 1, int(math.floor((yhi - y0) / dy - 0.5)))
+            i0 = max(r0, int(math.ceil((ylo - y0) / dy - 0.5 - 1e-6)))
+            i1 = min(r1 - 1, int(math.floor((yhi - y0) / dy - 0.5 + 1e-6)))
             if i0 > i1:
                 continue
             ex, ey = bx - ax, by - ay
@@ -229,12 +231,12 @@ def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nba
                 yc = y0 + (i + 0.5) * dy
                 # x range of the capsule (discs at both ends plus the strip) on this row
                 xlo, xhi = _BIG, -_BIG
-                t = RR - (yc - ay) * (yc - ay)
+                t = RRe - (yc - ay) * (yc - ay)
                 if t >= 0.0:
                     t = math.sqrt(t)
                     xlo = min(xlo, ax - t)
                     xhi = max(xhi, ax + t)
-                t = RR - (yc - by) * (yc - by)
+                t = RRe - (yc - by) * (yc - by)
                 if t >= 0.0:
                     t = math.sqrt(t)
                     xlo = min(xlo, bx - t)
@@ -242,7 +244,8 @@ def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nba
                 if not vertical:
                     # s = (x - ax) ux + (yc - ay) uy in [0, L]; w = -(x - ax) uy + (yc - ay) ux in [-R, R]
                     sa, sb = _interval(ux, (yc - ay) * uy - ax * ux, 0.0, L)
-                    wa, wb = _interval(-uy, (yc - ay) * ux + ax * uy, -R, R)
+                    Re = math.sqrt(RRe)
+                    wa, wb = _interval(-uy, (yc - ay) * ux + ax * uy, -Re, Re)
                     a_ = max(sa, wa)
                     b_ = min(sb, wb)
                     if a_ <= b_:
@@ -250,28 +253,32 @@ def _sweep_kernel(z, last, x0, y0, dx, dy, zb, ztop, P0, P1, code, R, rc, k, nba
                         xhi = max(xhi, b_)
                 if xlo > xhi:
                     continue
-                j0 = max(0, int(math.ceil((xlo - x0) / dx - 0.5 - 1e-9)))
-                j1 = min(nx - 1, int(math.floor((xhi - x0) / dx - 0.5 + 1e-9)))
+                j0 = max(0, int(math.ceil((xlo - x0) / dx - 0.5 - 1e-6)))
+                j1 = min(nx - 1, int(math.floor((xhi - x0) / dx - 0.5 + 1e-6)))
                 py = yc - ay
                 for j in range(j0, j1 + 1):
                     xc = x0 + (j + 0.5) * dx
                     px = xc - ax
                     if vertical:
                         r2 = px * px + py * py
-                        if r2 > RR:
+                        if r2 > RRe:
                             continue
                         val = zmin_move + _profile(code, R, rc, k, math.sqrt(r2))
                     else:
                         s = px * ux + py * uy
                         w = -px * uy + py * ux
                         w2 = w * w
-                        if w2 > RR:
+                        if w2 > RRe:
                             continue
-                        c = math.sqrt(RR - w2)
+                        c = math.sqrt(max(RR - w2, 0.0))
                         lo = max(0.0, s - c)
                         hi = min(L, s + c)
                         if lo > hi:
-                            continue
+                            # a cell on the rim at an end of the move: rounding must not decide
+                            # differently from the neighbouring move that shares the end point
+                            if lo - hi > 1e-9 * (1.0 + R):
+                                continue
+                            lo = hi
                         # cheap lower bound first: the lowest tip height plus the profile at the
                         # XY distance to the move; cells already below it cannot be cut
                         dd = s if s < 0.0 else (s - L if s > L else 0.0)
