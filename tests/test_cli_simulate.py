@@ -146,3 +146,22 @@ def test_stock_margin_grows_the_part_box(tmp_path, capsys):
     assert main(["simulate", nc, "--part", PART, "--tool", "flat:6", "--resolution", "1",
                  "--envelope", "0,0,1"]) == 1
     assert "envelope must be six" in capsys.readouterr().err
+
+
+def test_demo_step(tmp_path):
+    from pathlib import Path
+
+    from cli import demo_simulate
+    from cli.demo import DemoContext
+
+    said = []
+    ctx = DemoContext(out=tmp_path, examples=EXAMPLES, echo=said.append)
+    demo_simulate.run(ctx)
+    assert any("skipped" in s for s in said) and not (tmp_path / "simulate.png").exists()
+    said.clear()
+    ctx.artifacts.update(gcode=Path(_write(tmp_path, "p.nc", POCKET)), part=EXAMPLES / "prismatic.step",
+                         tool="flat:6")
+    demo_simulate.run(ctx)
+    assert (tmp_path / "simulate.png").read_bytes()[:4] == b"\x89PNG"
+    assert ctx.artifacts["simulate_png"] == tmp_path / "simulate.png"
+    assert any("result: OK" in s for s in said), said
