@@ -276,6 +276,7 @@ def command(ctx, program, part, tools, stock, stock_margin, resolution, toleranc
     it): maximum, RMS, area beyond the tolerance and the regions with their G-code lines.
     Safety: rapids that cut material, flat end mill plunges into uncut stock, and positions
     outside --envelope. Exit status 1 when a gouge exceeds --tolerance or a safety check fails.
+    The tool is taken to start above the stock, over the program's first position.
 
     \b
     Example:
