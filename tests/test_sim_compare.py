@@ -11,6 +11,7 @@ from cam.sim import HeightMap, simulate
 from cam.sim.compare import compare
 from cam.sim.raster import part_surface, rasterize
 from cam.sim.sweep import start_above
+from cam.toolpath import ToolpathBuilder
 from tests.conftest import EXAMPLES
 
 TOL = 0.02
@@ -160,3 +161,28 @@ def test_compare_contract(prismatic_tris):
     assert c.max_gouge == 0 and c.max_leftover == pytest.approx(10.0)
     s = c.summary()
     assert s["gouge_region_count"] == 0 and s["leftover_region_count"] >= 2
+
+
+def test_facing_a_corpus_part_too_low_gouges_its_top_by_the_difference(corpus):
+    from exchange.mesh import tessellate
+    from exchange.read import read_shape
+
+    # MANIFEST bbox: -52.5,-20,0 .. 52.5,20,30
+    tris, _ = tessellate(read_shape(str(corpus / "openamr__PT1.00.00.032_Camera_upper_body.STEP")).shape,
+                         linear=0.01)
+    box = (-52.5, -20, 0, 52.5, 20, 30)
+    tb = ToolpathBuilder((-60, -25, 40))
+    tb.rapid_to((-60, -25, 29))
+    for y in np.arange(-25, 26, 4.0):   # zig-zag facing at Z29, stepover 4 with flat:6
+        tb.line_to((60 if tb.position[0] < 0 else -60, y, 29), 1000)
+        tb.line_to((tb.position[0], y + 4, 29), 1000)
+    tp = tb.build()
+    hm = simulate(tp, Flat(6), box, resolution=0.25)
+    ps = part_surface(tris, hm)
+    assert np.nanmax(ps.centre) == pytest.approx(30.0, abs=1e-6)
+    assert np.all(hm.z[ps.present] == pytest.approx(29.0))
+    c = compare(hm, ps, tolerance=TOL, toolpath=tp)
+    assert c.max_gouge == pytest.approx(1.0, abs=1e-6)
+    whole_top = np.count_nonzero(ps.lo >= 30 - 1e-6) * hm.dx * hm.dy
+    assert whole_top > 400 and c.gouge_area == pytest.approx(whole_top)
+    assert all(r.depth == pytest.approx(1.0, abs=1e-6) and r.line == -1 for r in c.gouge_regions)
