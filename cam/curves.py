@@ -19,7 +19,7 @@ import numpy as np
 
 from cam.errors import InvalidInput
 
-__all__ = ["hermite", "hermite_derivatives", "bernstein", "Bezier", "BSpline", "curvature",
+__all__ = ["hermite", "hermite_derivatives", "bernstein", "Bezier", "BSpline", "Circle", "curvature",
            "unit_normals_2d"]
 
 
@@ -424,3 +424,28 @@ def unit_normals_2d(d1: np.ndarray) -> np.ndarray:
     n = np.stack([-d1[:, 1], d1[:, 0]], axis=1)
     ln = np.linalg.norm(n, axis=1, keepdims=True)
     return n / np.where(ln > 0, ln, 1.0)
+
+
+class Circle:
+    """``C + r (cos t X + sin t Y)``: an exact circle in 3D parameterised by angle (OCCT's gp_Circ)."""
+
+    def __init__(self, centre, x, y, radius, *, domain=(0.0, 2 * math.pi)):
+        self.c = np.asarray(centre, float)
+        self.x = np.asarray(x, float)
+        self.y = np.asarray(y, float)
+        self.r = float(radius)
+        self.domain = (float(domain[0]), float(domain[1]))
+        self.dim = len(self.c)
+
+    def derivatives(self, u, order: int = 2) -> list[np.ndarray]:
+        u = _u(u)[:, None]
+        out = []
+        for k in range(order + 1):
+            # d^k/du^k of (cos u, sin u) is (cos(u + k pi/2), sin(u + k pi/2))
+            ph = u + k * math.pi / 2
+            p = self.r * (np.cos(ph) * self.x + np.sin(ph) * self.y)
+            out.append(p + self.c if k == 0 else p)
+        return out
+
+    def evaluate(self, u) -> np.ndarray:
+        return self.derivatives(u, 0)[0]

@@ -24,7 +24,7 @@ from cam.curves import BSpline, basis_derivatives, find_spans
 from cam.errors import InvalidInput
 
 __all__ = ["Surface", "BSplineSurface", "Plane", "Cylinder", "Cone", "Sphere", "Torus", "Bilinear",
-           "Ruled", "Coons", "Revolution", "TabulatedCylinder", "differential", "Differential"]
+           "Ruled", "Coons", "Revolution", "AxisRevolution", "TabulatedCylinder", "differential", "Differential"]
 
 
 def _uv(u, v):
@@ -420,3 +420,39 @@ class TabulatedCylinder(Surface):
         S = p + v[:, None] * self.D
         z = np.zeros_like(S)
         return S, d1, np.broadcast_to(self.D, S.shape).copy(), d2, z, z.copy()
+
+
+class AxisRevolution(Surface):
+    """A 3D curve ``C(v)`` rotated by angle ``u`` about the axis through ``origin`` along ``axis``
+    (OpenCascade's ``Geom_SurfaceOfRevolution`` parameterisation)."""
+
+    periodic_u = True
+
+    def __init__(self, curve, origin, axis, *, domain=None):
+        self.c = curve
+        self.o = np.asarray(origin, float)
+        a = np.asarray(axis, float)
+        self.a = a / np.linalg.norm(a)
+        c0, c1 = curve.domain
+        self.domain = tuple(domain) if domain is not None else (0.0, 2 * math.pi, c0, c1)
+
+    def derivatives(self, u, v):
+        u, v = _uv(u, v)
+        q, q1, q2 = _curve_d(self.c, v)
+        q = q - self.o
+        cu, su = np.cos(u)[:, None], np.sin(u)[:, None]
+        out = []
+        parts = []
+        for x in (q, q1, q2):
+            par = np.einsum("kd,d->k", x, self.a)[:, None] * self.a
+            perp = x - par
+            parts.append((par, perp, np.cross(self.a, perp)))
+        (p0, r0, w0), (p1, r1, w1), (p2, r2, w2) = parts
+        S = self.o + p0 + cu * r0 + su * w0
+        Su = -su * r0 + cu * w0
+        Suu = -(cu * r0 + su * w0)
+        Sv = p1 + cu * r1 + su * w1
+        Suv = -su * r1 + cu * w1
+        Svv = p2 + cu * r2 + su * w2
+        out = [S, Su, Sv, Suu, Suv, Svv]
+        return tuple(out)
