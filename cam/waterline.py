@@ -23,7 +23,8 @@ from numba import njit, prange
 
 from cam import tolerances
 from cam.cutters import Cutter
-from cam.dropcutter import PARALLEL_MIN, MeshIndex, _drop_one, _touches
+from cam.dropcutter import (_XMAX, _XMIN, _YMAX, _YMIN, _ZMAX, PARALLEL_MIN, MeshIndex, _drop_one,
+                            _touches)
 from cam.errors import InvalidInput
 
 __all__ = ["waterline"]
@@ -243,15 +244,23 @@ def waterline(triangles, cutter: Cutter, z: float, *, sampling: float = 0.5) -> 
         return []
     step = float(sampling)
     R = idx.R
-    x0, y0, _, x1, y1, _ = idx.bbox
-    # one free node beyond the cutter's reach on every side closes every loop
-    gx0 = x0 - R - 1.5 * step
-    gy0 = y0 - R - 1.5 * step
+    zq = z - tolerances.POINT
+    # only triangles reaching up to z can touch (a drop never exceeds a triangle's top);
+    # they are a prefix of the table, which is sorted highest first
+    k = int(np.searchsorted(-idx.T[:, _ZMAX], -zq, side="right"))
+    if k == 0:
+        return []
+    x0, x1 = idx.T[:k, _XMIN].min(), idx.T[:k, _XMAX].max()
+    y0, y1 = idx.T[:k, _YMIN].min(), idx.T[:k, _YMAX].max()
+    # one free node beyond the cutter's reach on every side closes every loop; the nodes
+    # stay on one lattice for all heights so the fibres of successive levels line up
+    ax, ay = idx.bbox[0] - R - 1.5 * step, idx.bbox[1] - R - 1.5 * step
+    gx0 = ax + math.floor((x0 - R - 1.5 * step - ax) / step) * step
+    gy0 = ay + math.floor((y0 - R - 1.5 * step - ay) / step) * step
     mx = int(math.ceil((x1 + R + 1.5 * step - gx0) / step)) + 1
     my = int(math.ceil((y1 + R + 1.5 * step - gy0) / step)) + 1
     if mx * my > 50_000_000:
         raise InvalidInput(f"waterline sampling {step:g} mm gives a {mx}x{my} grid; use a coarser one")
-    zq = z - tolerances.POINT
     base = (idx.code, idx.R, idx.rc, idx.a, idx.cot, idx.H, idx.start, idx.items, idx.box,
             idx.ox, idx.oy, idx.cell, idx.nx, idx.ny)
     B = _nodes(idx.T, *base, gx0, gy0, step, mx, my, zq)
