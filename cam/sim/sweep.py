@@ -43,7 +43,8 @@ __all__ = ["simulate", "sweep_segments", "start_above", "cutters_per_move"]
 log = logging.getLogger(__name__)
 
 _BIG = 1e300
-_BISECT = 100
+#: iteration cap of the bull's safeguarded Newton solve (it converges in a handful)
+_MAX_ITER = 100
 
 
 @njit(cache=True, inline="always")
@@ -80,7 +81,11 @@ def _bull_slope(R, rc, sigma, w2):
 
 @njit(cache=True, inline="always")
 def _stationary(code, R, rc, k, m, w2, c, guess):
-    """Along-track offset sigma of the cell ahead of the tip where f is stationary."""
+    """Along-track offset sigma of the cell ahead of the tip where f is stationary.
+
+    ``guess`` seeds the bull's solve (ignored when outside ``(-c, c)``); the other shapes
+    have closed forms (``+-_BIG``: no stationary point, the minimum is at an interval end).
+    """
     if code == 0:
         if m > 0.0:
             return _BIG
@@ -94,13 +99,13 @@ def _stationary(code, R, rc, k, m, w2, c, guess):
             return _BIG if m > 0.0 else -_BIG
         return m * math.sqrt(w2) / math.sqrt(k * k - m * m)
     # bull: the slope of the profile term rises monotonically from -inf to +inf over [-c, c];
-    # Newton from the ball's answer, kept inside a shrinking bracket (bisection when it leaves)
+    # Newton kept inside a shrinking bracket (bisection whenever a step would leave it)
     if m == 0.0:
         return 0.0
     lo, hi = -c, c
     # warm start from the table (or the ball's answer)
     sig = guess if -c < guess < c else m * c / math.sqrt(1.0 + m * m)
-    for _ in range(_BISECT):
+    for _ in range(_MAX_ITER):
         g, dg = _bull_slope(R, rc, sig, w2)
         g -= m
         if g == 0.0:
@@ -137,6 +142,8 @@ def _bull_table(R, rc):
         w2 = min(w * w, R * R)
         c = math.sqrt(max(R * R - w2, 0.0))
         for it in range(_TAB_T + 1):
+            # the last column stands just short of a vertical move (tan(pi/2) is infinite);
+            # the Newton polish absorbs the difference there
             th = 0.5 * math.pi * min(it, _TAB_T - 0.5) / _TAB_T
             tab[iw, it] = _stationary(2, R, rc, 0.0, math.tan(th), w2, c, _BIG) if c > 0.0 else 0.0
     return tab
