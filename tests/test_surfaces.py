@@ -208,3 +208,40 @@ def test_ball_cl_in_a_pit_narrower_than_the_ball():
     ref = _brute_envelope(pts, d, xy)
     assert np.abs(z - ref).max() <= 2e-5
     assert np.all(z >= ref - 1e-9)  # the sampled envelope can only be lower
+
+
+def _pit():
+    g = np.linspace(-10, 10, 9)
+    ctrl = np.zeros((9, 9, 3))
+    ctrl[..., 0], ctrl[..., 1] = np.meshgrid(g, g, indexing="ij")
+    ctrl[4, 4, 2] = -6.0
+    knots = np.concatenate([[-10] * 4, np.linspace(-10, 10, 7)[1:-1], [10] * 4])
+    return BSplineSurface(ctrl, knots, knots, 3, 3)
+
+
+def test_ball_cl_vs_opencamlib_batch_drop_cutter():
+    """OpenCAMLib drops a ball of radius d on a triangle mesh of the pit: it agrees with the exact
+    envelope within the mesh's chord error (the mesh lies inside the convex parts, outside the
+    concave ones, by at most that much)."""
+    from cam.cutters import Ball
+    from ocl_oracle import OclMesh
+
+    pit = _pit()
+    d = 3.0
+    n = 121
+    uu, vv = np.meshgrid(np.linspace(-10, 10, n), np.linspace(-10, 10, n), indexing="ij")
+    P = pit.evaluate(uu.ravel(), vv.ravel()).reshape(n, n, 3)
+    tris = np.concatenate([np.stack([P[:-1, :-1], P[1:, :-1], P[1:, 1:]], 2).reshape(-1, 3, 3),
+                           np.stack([P[:-1, :-1], P[1:, 1:], P[:-1, 1:]], 2).reshape(-1, 3, 3)])
+    # chord error: distance of the surface at cell centres from the triangle planes' mean
+    mid = pit.evaluate((uu[:-1, :-1] + uu[1:, 1:]).ravel() / 2, (vv[:-1, :-1] + vv[1:, 1:]).ravel() / 2)
+    quad_mean = ((P[:-1, :-1] + P[1:, 1:]) / 2).reshape(-1, 3)
+    chord = float(np.abs(mid[:, 2] - quad_mean[:, 2]).max())
+    xy = np.c_[np.linspace(-6, 6, 25), np.linspace(-5, 4, 25)]
+    ocl_z, _ = OclMesh(tris).drop(Ball(2 * d), xy)
+    ours = ball_cl_heights([pit], d, xy, n=96)
+    diff = np.abs((ocl_z + d) - ours)
+    assert np.isfinite(ours).all() and np.ptp(ours) > 1.0
+    assert diff.max() <= chord + 1e-9, (diff.max(), chord)
+    assert chord < 0.02
+    print(f"OCL vs exact envelope: max {diff.max():.2e} mm, chord {chord:.2e} mm")
