@@ -170,12 +170,12 @@ def _import_and_measure(lib: str, path: str, fmt: str) -> Measure:
     importer = import_build123d if lib == "build123d" else import_cadquery
     try:
         shape = importer(path, fmt)
+        _require_surfaces(shape, path, fmt=fmt)
+        return measure(shape)
     except ReadFailed:
         raise
     except Exception as e:  # noqa: BLE001 - library/OCP failures become one-line read errors
         raise ReadFailed(f"{lib} import failed: {' '.join(str(e).split()) or type(e).__name__}", path=path) from e
-    _require_surfaces(shape, path, fmt=fmt)
-    return measure(shape)
 
 
 def _start_in_child(lib: str, path: str, fmt: str):
