@@ -245,11 +245,22 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     # slice's midpoint decides
     ad = abs(dist)
     probes = segs.point_at(owner, 0.5 * (fa + fb))
-    dmin = distance_to_contours(probes, base, reach=ad + 10 * tol + 1e3 * eps,
-                                hint=gen[owner]).reshape(1, -1)
     # slices inside a near-tangent loop miss |d| by very little, so line/arc geometry (exact to
     # rounding) is classified at the point tolerance, not at the looser spline tolerance
     ctol = min(tol, max(1e-9 * scale, 1e-12))
+    # most invalid slices sit in local loops: the base segments next to their generator already
+    # come closer than |d|; only the others need the global grid query
+    from cam.seg2d import local_distance
+
+    bsegs, bowner = segments_of(list(base))
+    near = local_distance(probes, bsegs, bowner, gen[owner], np.array([b.closed for b in base]), k=6,
+                          stop=ad - ctol)
+    dmin = near.copy()
+    rest = np.nonzero(near >= ad - ctol)[0]
+    if len(rest):
+        dmin[rest] = distance_to_segments(probes[rest], bsegs, reach=ad + 10 * tol + 1e3 * eps,
+                                          hint=gen[owner][rest])
+    dmin = dmin.reshape(1, -1)
     ok = np.all(dmin >= ad - ctol, axis=0) & np.all(dmin <= ad + ctol, axis=0)
     if not np.any(ok):
         return []

@@ -266,6 +266,47 @@ def _min_dist_grid(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb,
     return out
 
 
+@njit(cache=True)
+def _local_min_dist(qx, qy, gen, first, count, closed, k, stop, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, owner):
+    m = qx.shape[0]
+    out = np.full(m, np.inf)
+    for q in range(m):
+        g = gen[q]
+        c = owner[g]
+        f, n = first[c], count[c]
+        best = np.inf
+        for t in range(2 * k + 1):
+            off = (t + 1) // 2 if t % 2 else -(t // 2)  # 0, 1, -1, 2, -2 ...: nearest first
+            if best < stop:
+                break
+            j = g - f + off
+            if closed[c]:
+                j = j % n
+            elif j < 0 or j >= n:
+                continue
+            i = f + j
+            d = _point_seg_dist(qx[q], qy[q], x0[i], y0[i], x1[i], y1[i], arc[i], cx[i], cy[i], r[i], a0[i], sw[i])
+            if d < best:
+                best = d
+        out[q] = best
+    return out
+
+
+def local_distance(points: np.ndarray, segs: Segments, owner: np.ndarray, gen: np.ndarray, closed: np.ndarray,
+                   *, k: int = 8, stop: float = -1.0) -> np.ndarray:
+    """Distance (K,) from each point to the segments within ``k`` of its generator ``gen`` along
+    the same contour (an upper bound of the true distance, computed in O(k) per point).
+    The scan for a point ends early once a distance below ``stop`` is found."""
+    pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    owner = np.ascontiguousarray(owner, dtype=np.int64)
+    nc = int(owner.max()) + 1 if len(owner) else 0
+    count = np.bincount(owner, minlength=nc).astype(np.int64)
+    first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    return _local_min_dist(pts[:, 0].copy(), pts[:, 1].copy(), np.ascontiguousarray(gen, dtype=np.int64), first,
+                           count, np.ascontiguousarray(closed, dtype=np.bool_), int(k), float(stop),
+                           *segs.columns(), owner)
+
+
 def distance_to_segments(points: np.ndarray, segs: Segments, *, reach: float | None = None,
                          hint: np.ndarray | None = None) -> np.ndarray:
     """Distance (K,) from each point (K, 2) to the nearest segment of ``segs`` (mm).
