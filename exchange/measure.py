@@ -181,6 +181,39 @@ def measure(shape) -> Measure:
     Returns
     -------
     Measure
+
+    Raises
+    ------
+    ExchangeError
+        When OCCT fails on the shape (broken geometry it cannot integrate or bound).
+    """
+    from exchange.errors import ExchangeError
+
+    try:
+        return _measure(shape)
+    except ExchangeError:
+        raise
+    except Exception as e:  # noqa: BLE001 - OCCT raises Standard_Failure subclasses
+        raise ExchangeError(f"OCCT could not measure the shape: {' '.join(str(e).split()) or type(e).__name__}") from e
+
+
+def _measure(shape) -> Measure:
+    """All figures of ``shape`` with the one exact method described in the module docstring.
+
+    Assemblies place the same part many times. Volume, area and validity do not change under
+    a rigid placement, and the box of a part moved by a translation combined with a rotation
+    by multiples of 90 degrees is its own box moved the same way, so each distinct part is
+    measured once and its figures reused for its instances (exactly the sums OCCT forms over
+    the whole compound, up to round-off). Placements with a scale, a mirror or another
+    rotation are measured directly.
+
+    Parameters
+    ----------
+    shape : OCP.TopoDS.TopoDS_Shape
+
+    Returns
+    -------
+    Measure
     """
     import numpy as np
     from OCP.TopLoc import TopLoc_Location
