@@ -531,29 +531,11 @@ def _arc_through(p0, p1, p2):
     return math.tan(sweep / 4.0), c, r
 
 
-def _fits(pts: np.ndarray, i: int, j: int, eps: float):
-    """Arc (or line) from pts[i] to pts[j] through the middle sample, if all samples are within eps."""
-    m = (i + j) // 2
-    b, c, r = _arc_through(pts[i], pts[m], pts[j])
-    q = pts[i:j + 1]
-    if c is None or r > 1e6 * max(float(np.ptp(q, axis=0).max()), 1e-12):
-        d = pts[j] - pts[i]
-        ln = math.hypot(*d)
-        if ln == 0:
-            return None
-        err = np.abs((q[:, 0] - pts[i, 0]) * d[1] - (q[:, 1] - pts[i, 1]) * d[0]) / ln
-        return 0.0 if err.max() <= eps else None
-    if abs(4 * math.atan(b)) > 1.5 * math.pi:
-        return None
-    err = np.abs(np.hypot(q[:, 0] - c[0], q[:, 1] - c[1]) - r)
-    if err.max() > eps:
-        return None
-    # the samples must run along the arc in order (no fold back)
-    ang = np.unwrap(np.arctan2(q[:, 1] - c[1], q[:, 0] - c[0]))
-    steps = np.diff(ang) * (1 if b > 0 else -1)
-    if np.any(steps < -1e-12):
-        return None
-    return b
+def _fits_xy(xs, ys, i, j, eps):
+    from cam.seg2d import fit_arc_span
+
+    ok, b = fit_arc_span(xs, ys, int(i), int(j), float(eps))
+    return b if ok else None
 
 
 def fit_arcs(points, *, tol: float, closed: bool = False) -> Contour:
@@ -575,6 +557,11 @@ def fit_arcs(points, *, tol: float, closed: bool = False) -> Contour:
     if n < 2:
         raise InvalidInput("fit_arcs needs at least two points")
     verts, bul = [pts[0]], []
+    xs, ys = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
+
+    def _fits(p, i0, j0, e):  # the compiled test on these samples
+        return _fits_xy(xs, ys, i0, j0, e)
+
     i = 0
     while i < n - 1:
         # grow the step exponentially, then bisect for the longest arc that still fits

@@ -609,3 +609,55 @@ def self_intersections(contour: Contour, *, eps: float = 1e-9) -> np.ndarray:
     if contour.closed and n == 2:
         keep &= ~((near_ij | near_ji) & (j == 1) & (i == 0))
     return hits[keep, 2:4]
+
+
+@njit(cache=True)
+def fit_arc_span(px, py, i, j, eps):
+    """Arc (or line) from sample i to sample j through the middle sample, if every sample between
+    lies within ``eps`` of it and they run along it in order. Returns (ok, bulge)."""
+    m = (i + j) // 2
+    ax = px[m] - px[i]
+    ay = py[m] - py[i]
+    bx = px[j] - px[i]
+    by = py[j] - py[i]
+    cross = ax * by - ay * bx
+    a2 = ax * ax + ay * ay
+    b2 = bx * bx + by * by
+    span = 0.0
+    for k in range(i, j + 1):
+        span = max(span, abs(px[k] - px[i]), abs(py[k] - py[i]))
+    line = abs(cross) <= 1e-14 * max(a2, b2)
+    if not line:
+        ux = (by * a2 - ay * b2) / (2 * cross)
+        uy = (ax * b2 - bx * a2) / (2 * cross)
+        if math.hypot(ux, uy) > 1e6 * max(span, 1e-12):
+            line = True
+    if line:
+        ln = math.sqrt(b2)
+        if ln == 0.0:
+            return False, 0.0
+        for k in range(i, j + 1):
+            if abs((px[k] - px[i]) * by - (py[k] - py[i]) * bx) / ln > eps:
+                return False, 0.0
+        return True, 0.0
+    cx = px[i] + ux
+    cy = py[i] + uy
+    rad = math.hypot(ux, uy)
+    a0 = math.atan2(py[i] - cy, px[i] - cx)
+    a1 = math.atan2(py[j] - cy, px[j] - cx)
+    if cross > 0:
+        sweep = (a1 - a0) % TWO_PI
+    else:
+        sweep = -((a0 - a1) % TWO_PI)
+    if abs(sweep) > 1.5 * math.pi:
+        return False, 0.0
+    prev = a0
+    for k in range(i, j + 1):
+        if abs(math.hypot(px[k] - cx, py[k] - cy) - rad) > eps:
+            return False, 0.0
+        ang = math.atan2(py[k] - cy, px[k] - cx)
+        step = (ang - prev + math.pi) % TWO_PI - math.pi
+        if step * sweep < -1e-12:
+            return False, 0.0
+        prev = ang
+    return True, math.tan(sweep / 4.0)
