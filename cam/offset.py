@@ -509,28 +509,6 @@ def offset_many(contours: Sequence[Contour], distance: float, *, tol: float = to
 
 # ----------------------------------------------------------------------------- splines
 
-def _arc_through(p0, p1, p2):
-    """Bulge of the arc from p0 to p2 through p1, centre and radius (bulge 0, nan, inf for a line)."""
-    ax, ay = p1 - p0
-    bx, by = p2 - p0
-    cross = ax * by - ay * bx
-    scale = max(math.hypot(ax, ay), math.hypot(bx, by)) ** 2
-    if abs(cross) <= 1e-14 * scale:
-        return 0.0, None, math.inf
-    a2, b2 = ax * ax + ay * ay, bx * bx + by * by
-    ux = (by * a2 - ay * b2) / (2 * cross)
-    uy = (ax * b2 - bx * a2) / (2 * cross)
-    c = p0 + np.array([ux, uy])
-    r = math.hypot(ux, uy)
-    a0 = math.atan2(p0[1] - c[1], p0[0] - c[0])
-    a_2 = math.atan2(p2[1] - c[1], p2[0] - c[0])
-    if cross > 0:
-        sweep = (a_2 - a0) % (2 * math.pi)
-    else:
-        sweep = -((a0 - a_2) % (2 * math.pi))
-    return math.tan(sweep / 4.0), c, r
-
-
 def _fits_xy(xs, ys, i, j, eps):
     from cam.seg2d import fit_arc_span
 
