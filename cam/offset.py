@@ -430,6 +430,11 @@ def offset(contour: Contour, distance: float, *, tol: float = tolerances.OFFSET_
     ------
     InvalidInput
         Non-finite distance or non-positive tolerance.
+
+    Notes
+    -----
+    A closed contour must be simple (not cross itself); a self-crossing one is logged as a
+    warning and its offset may miss pieces.
     """
     tol = _check_tol(tol)
     d = float(distance)
@@ -448,6 +453,14 @@ def offset(contour: Contour, distance: float, *, tol: float = tolerances.OFFSET_
         pieces = _trim_and_stitch(raw, [c], d, tol=tol, closed=False, scale=scale)
         _strict_check(pieces, [c], d, tol)
         return pieces
+    if tolerances.STRICT or len(c) <= 5000:
+        from cam.seg2d import self_intersections
+
+        hits = self_intersections(c)
+        if len(hits):
+            # the result is then undefined (trimming assumes a simple boundary): say so, don't fail
+            log.warning("offset: the contour crosses itself at (%.6g, %.6g); the result may be "
+                        "incomplete", hits[0, 0], hits[0, 1])
     flip = not c.is_ccw
     cc = c.reversed() if flip else c
     pieces = offset_many([cc], d, tol=tol, _oriented=True)

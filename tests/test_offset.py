@@ -431,3 +431,29 @@ def test_any_radius_never_crashes(d):
         check_no_intersections(pieces)
         if pieces:
             check_distance_invariant([s], pieces, d)
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_random_simple_polygons_with_arcs_vs_clipper(seed):
+    """Random star-shaped contours with random bulges (simple ones only), random distances."""
+    from cam.seg2d import self_intersections
+
+    rng = np.random.default_rng(seed)
+    done = 0
+    while done < 15:
+        n = int(rng.integers(5, 40))
+        t = np.sort(rng.uniform(0, 2 * np.pi, n))
+        r = rng.uniform(3, 10, n)
+        b = np.where(rng.random(n) < 0.4, rng.uniform(-0.4, 0.4, n), 0.0)
+        c = Contour(np.c_[r * np.cos(t), r * np.sin(t)], b)
+        if len(self_intersections(c)):
+            continue
+        d = float(rng.choice([-1, 1]) * rng.uniform(0.1, 4))
+        pieces = offset(c, d)
+        check_no_intersections(pieces)
+        check_distance_invariant([c], pieces, d)
+        ref = clipper_offset([c], d)
+        assert len(pieces) == len(ref)
+        assert sum(p.signed_area for p in pieces) == pytest.approx(
+            sum(ring_area(x) for x in ref), abs=3e-4 * (c.length + 2 * np.pi * abs(d)) + 1e-6)
+        done += 1
