@@ -30,8 +30,14 @@ from cam.errors import InvalidInput
 __all__ = ["waterline"]
 
 
-@njit(cache=True, parallel=True)
-def _nodes(args_T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
+def _nodes(*args):
+    """Contact test at every grid node: (mx, my) bool."""
+    mx, my = args[-3], args[-2]
+    # waking the worker threads costs more than a small grid (~10 ms on a loaded machine)
+    return (_nodes_par if mx * my >= 50 * PARALLEL_MIN else _nodes_ser)(*args)
+
+
+def _nodes_kernel(args_T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
            gx0, gy0, step, mx, my, z):
     B = np.zeros((mx, my), dtype=np.bool_)
     for i in prange(mx):
@@ -44,7 +50,7 @@ def _nodes(args_T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny
 def _crossings(T, *args):
     """Exact crossing point along each grid edge whose two nodes disagree."""
     n = args[-5].shape[0]  # ei
-    kernel = _crossings_par if n * 8 >= PARALLEL_MIN else _crossings_ser
+    kernel = _crossings_par if n >= 2 * PARALLEL_MIN else _crossings_ser
     return kernel(T, *args)
 
 
@@ -121,6 +127,8 @@ def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, 
     return P
 
 
+_nodes_par = njit(cache=True, parallel=True)(_nodes_kernel)
+_nodes_ser = njit(cache=True)(_nodes_kernel)
 _crossings_par = njit(cache=True, parallel=True)(_crossings_kernel)
 _crossings_ser = njit(cache=True)(_crossings_kernel)
 
