@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cam.contour import Contour, arc_centres
+from cam.options import parse_enum
 from cam.errors import InvalidInput
 from cam.toolpath import Toolpath, ToolpathBuilder
 
@@ -35,13 +36,7 @@ class Process(enum.Enum):
 
     @classmethod
     def parse(cls, value) -> "Process":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            valid = ", ".join(c.value for c in cls)
-            raise InvalidInput(f"unknown process {value!r}; valid: {valid}") from None
+        return parse_enum(cls, value, "process")
 
 
 @dataclass(frozen=True)

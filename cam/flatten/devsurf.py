@@ -153,7 +153,7 @@ def develop(c1, c2, *, n: int = 101, scan: int = 400) -> DevSurf:
     P2, D2 = c2(tg), c2.d(tg)
     P1, D1 = c1(s_all), c1.d(s_all)
     scale = float(np.ptp(np.concatenate([P1, P2]), axis=0).max()) or 1.0
-    ss, ts, res = [], [], []
+    ss, ts = [], []
     t_prev = None
     skipped = 0
     for i, s in enumerate(s_all):

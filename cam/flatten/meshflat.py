@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cam.options import parse_enum
 from cam.errors import FlattenError, InvalidInput
 from cam.flatten.arap import arap
 from cam.flatten.distortion import Distortion, distortion
@@ -28,12 +29,7 @@ class Method(enum.Enum):
 
     @classmethod
     def parse(cls, value) -> "Method":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise InvalidInput(f"unknown flattening method {value!r}; valid: arap, lscm") from None
+        return parse_enum(cls, value, "flattening method")
 
 
 @dataclass

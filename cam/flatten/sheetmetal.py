@@ -34,6 +34,7 @@ import numpy as np
 
 from cam import tolerances
 from cam.contour import Contour
+from cam.options import parse_enum
 from cam.errors import FlattenError, InvalidInput
 from cam.flatten import unroll
 from cam.tolerances import CHAIN_GAP
@@ -57,13 +58,7 @@ class KConvention(enum.Enum):
 
     @classmethod
     def parse(cls, value) -> "KConvention":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            valid = ", ".join(c.value for c in cls)
-            raise InvalidInput(f"unknown K-factor convention {value!r}; valid: {valid}") from None
+        return parse_enum(cls, value, "K-factor convention")
 
 
 def ansi_k(k: float, convention="ansi") -> float:

@@ -9,20 +9,14 @@ import numpy as np
 
 from cam.contour import Contour, arc_centres
 from cam.errors import InvalidInput
+from cam.options import parse_enum
 from cam.toolpath import ToolpathBuilder
 
 __all__ = ["Feeds", "depth_levels", "Walker", "enum_value", "Side", "Direction"]
 
 
-def enum_value(enum_cls, value, what: str):
-    """``enum_cls(value)`` accepting names and values case-insensitively; lists valid ones on error."""
-    if isinstance(value, enum_cls):
-        return value
-    s = str(value).strip().lower()
-    for m in enum_cls:
-        if s in (m.value, m.name.lower()):
-            return m
-    raise InvalidInput(f"unknown {what} {value!r}; valid: {', '.join(m.value for m in enum_cls)}")
+#: names and values accepted case-insensitively; lists the valid ones on error
+enum_value = parse_enum
 
 
 class Side(str, Enum):

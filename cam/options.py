@@ -1,0 +1,27 @@
+"""Option parsing shared by the kernel's keyword-only options.
+
+Options that are enums accept the enum member itself, its value or its name (any case), and
+an unknown one raises :class:`~cam.errors.InvalidInput` that lists the valid spellings.
+"""
+from __future__ import annotations
+
+from enum import Enum
+from typing import TypeVar
+
+from cam.errors import InvalidInput
+
+E = TypeVar("E", bound=Enum)
+
+__all__ = ["parse_enum"]
+
+
+def parse_enum(enum_cls: type[E], value, what: str) -> E:
+    """``enum_cls`` member for ``value``; ``what`` names the option in the error message."""
+    if isinstance(value, enum_cls):
+        return value
+    s = str(value).strip().lower()
+    for m in enum_cls:
+        if s in (str(m.value).lower(), m.name.lower()):
+            return m
+    valid = ", ".join(str(m.value) for m in enum_cls)
+    raise InvalidInput(f"unknown {what} {value!r}; valid: {valid}")
