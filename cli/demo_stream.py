@@ -10,7 +10,7 @@ def _fallback_program() -> list[str]:
              "G1 Z-1 F300", "F800"]
     for k in range(12):
         y = 2.0 * k
-        lines += [f"G1 X40 Y{y:.1f}", f"G1 Y{y + 1:.1f}", f"G1 X0", f"G1 Y{y + 2:.1f}"]
+        lines += [f"G1 X40 Y{y:.1f}", f"G1 Y{y + 1:.1f}", "G1 X0", f"G1 Y{y + 2:.1f}"]
     lines += ["G2 X10 Y26 R6", "G0 Z5", "M5", "M30"]
     return lines
 

@@ -8,7 +8,6 @@ result. It exits 1 when a gouge exceeds the tolerance or a safety check fails.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from pathlib import Path
 

@@ -270,7 +270,7 @@ def find_features(shape, *, up: str = "+z", chord: float = 1e-3, tol: float = 1e
     if not TopExp_Explorer(shape, TopAbs_SOLID).More():
         raise FeatureError("the part has no solid to find machining features in")
     box = _bbox(shape)
-    zmin, zmax = box[2], box[5]
+    zmin = box[2]
     ups, downs, cyls = [], [], []
     for f in _faces(shape):
         s = BRepAdaptor_Surface(f)

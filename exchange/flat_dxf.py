@@ -90,7 +90,7 @@ _SVG_STYLE = {"OUTLINE": "stroke:#000000", "INNER": "stroke:#c00000", "BEND_UP":
 def _svg_path(c, flip) -> str:
     from cam.contour import arc_centres
 
-    v, b = c.vertices, c.bulges
+    v = c.vertices
     p0, p1, bb = c.segments()
     _, r, sw = arc_centres(p0, p1, bb)
     x, y = flip(v[0])

@@ -67,7 +67,6 @@ def trapezoid(length: float, v0: float, v1: float, vc: float, a: float) -> tuple
     if vp < max(v0, v1):
         # the planner promised an entry/exit the move cannot honour: ramp straight through
         vp = max(v0, v1)
-        lo = min(v0, v1)
         t = 2 * length / max(v0 + v1, 1e-9)
         return (vp, t, 0.0, 0.0) if v1 >= v0 else (vp, 0.0, 0.0, t)
     return vp, (vp - v0) / a, 0.0, (vp - v1) / a
