@@ -134,35 +134,20 @@ def raw_offset(contour: Contour, left: float, *, eps: float = 1e-12):
 
 def _trim_concave(q0, q1, bul, concave, n, eps):
     """Cut the raw offsets on both sides of each concave vertex at their crossing nearest to it."""
-    from cam.seg2d import _pair_intersections
+    from cam.seg2d import concave_cuts
 
     raw = Segments.from_bulges(q0, q1, bul)
     cols = raw.columns()
     fs = np.zeros(n)
     fe = np.ones(n)
-    start_pt = q0.copy()
-    end_pt = q1.copy()
-    tmp = np.empty((4, 4))
+    start_pt = np.ascontiguousarray(q0, dtype=np.float64).copy()
+    end_pt = np.ascontiguousarray(q1, dtype=np.float64).copy()
     scale = max(float(np.abs(q0).max()), float(np.abs(q1).max()), 1.0)
     ieps = max(1e-10 * scale, eps)
-    trimmed = []
-    for v in concave.tolist():
-        i, j = v, (v + 1) % n
-        if i == j:
-            continue
-        m = _pair_intersections(i, j, *cols, ieps, tmp)
-        best = None
-        for h in range(m):
-            f_i, f_j = tmp[h, 0], tmp[h, 1]
-            if f_i > fs[i] and f_j < fe[j] and (best is None or f_i - f_j > best[0] - best[1]):
-                best = (f_i, f_j, tmp[h, 2], tmp[h, 3])
-        if best is None:
-            continue
-        fe[i], fs[j] = best[0], best[1]
-        end_pt[i] = start_pt[j] = (best[2], best[3])
-        trimmed.append(v)
+    trimmed = concave_cuts(np.ascontiguousarray(concave, dtype=np.int64), n, *cols, ieps, fs, fe,
+                           start_pt, end_pt)
     newb = np.where(raw.arc, np.tan(raw.sw * (fe - fs) / 4.0), 0.0)
-    return start_pt, end_pt, newb, np.array(trimmed, dtype=np.int64)
+    return start_pt, end_pt, newb, trimmed
 
 
 def distance_to_contours(points, contours: Sequence[Contour], *, reach: float | None = None,
@@ -284,8 +269,14 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     # a slice and its exact reverse (two walls of a slot exactly 2|d| wide, offset onto the same
     # centre line) bound nothing: drop both so no zero-width spike is left in a boundary
     mids = segs.point_at(owner, 0.5 * (fa + fb))
+    # only slices whose (end, start) node pair also occurs reversed can pair up; the Python pass
+    # below sees just those, in their original order
+    nn = np.int64(max(int(node.max()) + 1, 1)) if m else np.int64(1)
+    fwd = ns.astype(np.int64) * nn + ne
+    bwd = ne.astype(np.int64) * nn + ns
+    cand_rev = np.nonzero(np.isin(fwd, bwd) & (ns != ne))[0]
     by_ends: dict[tuple[int, int], list[int]] = {}
-    for e in range(m):
+    for e in cand_rev.tolist():
         by_ends.setdefault((int(ns[e]), int(ne[e])), []).append(e)
     for (a_, b_), lst in by_ends.items():
         if a_ >= b_:
@@ -298,40 +289,49 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
                 if not used[f] and not used[e] and np.hypot(*(mids[e] - mids[f])) <= join:
                     used[e] = used[f] = True
                     break
-    out_edges: dict[int, list[int]] = {}
-    indeg: dict[int, int] = {}
-    for e in range(m):
-        out_edges.setdefault(int(ns[e]), []).append(e)
-        indeg[int(ne[e])] = indeg.get(int(ne[e]), 0) + 1
+    # outgoing slices per node as CSR, each node's list in slice order
+    by_start = np.argsort(ns, kind="stable")
+    n_nodes = int(node.max()) + 1 if len(node) else 0
+    out_ptr = np.zeros(n_nodes + 1, dtype=np.int64)
+    np.cumsum(np.bincount(ns, minlength=n_nodes), out=out_ptr[1:])
+    by_start_l = by_start.tolist()
+    out_ptr_l = out_ptr.tolist()
+    indeg = np.bincount(ne, minlength=n_nodes)
+    ns_l, ne_l, owner_l = ns.tolist(), ne.tolist(), owner.tolist()
+    used_l = used.tolist()
 
     def walk(e0):
         """Follow slices end to start; on a dead end back up (a short slice on a near-tangent loop can
         pass the distance test by rounding) and take the next candidate at an earlier node."""
         chain = [e0]
         alts: list[list[int]] = [[]]
-        used[e0] = True
+        used_l[e0] = True
         backs = 0
+        home = ns_l[e0]
         while True:
             cur = chain[-1]
-            if closed and ne[cur] == ns[e0]:
+            at = ne_l[cur]
+            if closed and at == home:
                 return chain, True
-            cand = [e for e in out_edges.get(int(ne[cur]), []) if not used[e]]
+            cand = [e for e in by_start_l[out_ptr_l[at]:out_ptr_l[at + 1]] if not used_l[e]]
             if cand:
-                # prefer the slice continuing the same raw segment, then the next raw segment
-                cand.sort(key=lambda e: (owner[e] - owner[cur]) % n)
-                used[cand[0]] = True
+                if len(cand) > 1:
+                    # prefer the slice continuing the same raw segment, then the next raw segment
+                    oc = owner_l[cur]
+                    cand.sort(key=lambda e: (owner_l[e] - oc) % n)
+                used_l[cand[0]] = True
                 chain.append(cand[0])
                 alts.append(cand[1:])
                 continue
-            if not closed or ne[cur] == ns[e0]:
-                return chain, bool(ne[cur] == ns[e0])
+            if not closed or at == home:
+                return chain, bool(at == home)
             # back up: drop slices (they stay used) until a node offers another way on
             while len(chain) > 1 and backs < 32:
                 chain.pop()
-                rest = [e for e in alts.pop() if not used[e]]
+                rest = [e for e in alts.pop() if not used_l[e]]
                 backs += 1
                 if rest:
-                    used[rest[0]] = True
+                    used_l[rest[0]] = True
                     chain.append(rest[0])
                     alts.append(rest[1:])
                     break
@@ -343,9 +343,9 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     order = list(range(m))
     if not closed:
         # open chains start where nothing comes in
-        order.sort(key=lambda e: indeg.get(int(ns[e]), 0) > 0)
+        order = np.argsort(indeg[ns] > 0, kind="stable").tolist()
     for e0 in order:
-        if used[e0]:
+        if used_l[e0]:
             continue
         chain, is_loop = walk(e0)
         if closed and not is_loop:
@@ -357,24 +357,39 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
 
 def _assemble(chain, starts, ends, owner, fa, fb, sweeps, *, closed: bool):
     """A contour from a chain of slices, rejoining neighbouring slices of one raw segment."""
-    groups: list[list[int]] = []
-    for e in chain:
-        if groups and owner[groups[-1][-1]] == owner[e] and abs(fb[groups[-1][-1]] - fa[e]) < 1e-12:
-            groups[-1].append(e)
-        else:
-            groups.append([e])
-    if closed and len(groups) > 1:
-        last, first = groups[-1][-1], groups[0][0]
+    c = np.asarray(chain, dtype=np.int64)
+    # a slice continues the previous group when it carries on along the same raw segment
+    cont = np.zeros(len(c), dtype=bool)
+    cont[1:] = (owner[c[1:]] == owner[c[:-1]]) & (np.abs(fb[c[:-1]] - fa[c[1:]]) < 1e-12)
+    heads = np.nonzero(~cont)[0]
+    if closed and len(heads) > 1:
+        last, first = c[-1], c[0]
         if owner[last] == owner[first] and abs(fb[last] - fa[first]) < 1e-12:
-            groups[0] = groups.pop() + groups[0]
-    verts = np.array([starts[g[0]] for g in groups])
-    bul = np.array([math.tan(sum(sweeps[e] for e in g) / 4.0) for g in groups])
+            # the last group runs on into the first: start the walk at the last group's head
+            k = int(heads[-1])
+            c = np.concatenate([c[k:], c[:k]])
+            heads = np.concatenate([[0], heads[1:-1] + (len(c) - k)])
+    verts = starts[c[heads]]
+    # math.tan, not np.tan: the two can differ in the last bit
+    bul = np.array([math.tan(x / 4.0) for x in _group_sums(sweeps[c], heads).tolist()])
     if not closed:
-        verts = np.vstack([verts, ends[chain[-1]][None]])
+        verts = np.vstack([verts, ends[c[-1]][None]])
         bul = np.concatenate([bul, [0.0]])
     if len(verts) < 2:
         return None
     return Contour(verts, bul, closed)
+
+
+def _group_sums(values, heads):
+    """Left-to-right sums of values[heads[k]:heads[k + 1]] (the last group runs to the end)."""
+    out = values[heads].copy()
+    bounds = np.append(heads, len(values))
+    for k in np.nonzero(np.diff(bounds) > 1)[0].tolist():
+        acc = 0.0
+        for v in values[bounds[k]:bounds[k + 1]].tolist():
+            acc += v
+        out[k] = acc
+    return out
 
 
 def _check_tol(tol: float) -> float:

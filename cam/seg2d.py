@@ -505,6 +505,50 @@ def _pair_intersections(i, j, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, out):
 
 
 @njit(cache=True)
+def concave_cuts(concave, n, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, fs, fe, start_pt, end_pt):
+    """Cut raw offsets i and i + 1 (mod n) at each concave vertex i at their crossing nearest to it.
+
+    Updates fs/fe (fractions along each raw segment) and start_pt/end_pt (R, 2) in place, in the
+    order of ``concave``; returns the (K,) int64 vertices that were cut.
+    """
+    tmp = np.empty((4, 4))
+    trimmed = np.empty(len(concave), dtype=np.int64)
+    nt = 0
+    for k in range(len(concave)):
+        v = concave[k]
+        i = v
+        j = (v + 1) % n
+        if i == j:
+            continue
+        m = _pair_intersections(i, j, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, tmp)
+        found = False
+        bi = 0.0
+        bj = 0.0
+        bx = 0.0
+        by = 0.0
+        for h in range(m):
+            f_i = tmp[h, 0]
+            f_j = tmp[h, 1]
+            if f_i > fs[i] and f_j < fe[j] and (not found or f_i - f_j > bi - bj):
+                found = True
+                bi = f_i
+                bj = f_j
+                bx = tmp[h, 2]
+                by = tmp[h, 3]
+        if not found:
+            continue
+        fe[i] = bi
+        fs[j] = bj
+        end_pt[i, 0] = bx
+        end_pt[i, 1] = by
+        start_pt[j, 0] = bx
+        start_pt[j, 1] = by
+        trimmed[nt] = v
+        nt += 1
+    return trimmed[:nt]
+
+
+@njit(cache=True)
 def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items,
                        gx0, gy0, h, nx, ny, eps):
     cap = 1024
