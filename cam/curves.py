@@ -392,15 +392,21 @@ class BSpline:
         if not chord > 0:
             raise InvalidInput("chord tolerance must be positive")
         U = np.unique(self.knots[self.degree: len(self.ctrl) + 1])
+        # one evaluation for the probes of all spans (point by point the same as span by span)
+        q = 4 * (self.degree + 1) + 1
+        probes = np.concatenate([np.linspace(a, b, q) for a, b in zip(U[:-1], U[1:])]) if len(U) > 1 \
+            else np.zeros(0)
+        d2n = np.linalg.norm(self.derivatives(probes, 2)[2], axis=1).reshape(-1, q) if len(probes) \
+            else np.zeros((0, q))
         params = []
-        for a, b in zip(U[:-1], U[1:]):
-            probe = np.linspace(a, b, 4 * (self.degree + 1) + 1)
-            d2 = self.derivatives(probe, 2)[2]
-            m = float(np.max(np.linalg.norm(d2, axis=1))) * (1.5 if self.rational else 1.0) + 1e-300
+        total = 0
+        for k, (a, b) in enumerate(zip(U[:-1], U[1:])):
+            m = float(np.max(d2n[k])) * (1.5 if self.rational else 1.0) + 1e-300
             h = math.sqrt(8.0 * chord / m)
             n = max(1, int(math.ceil((b - a) / h)))
-            if sum(len(x) for x in params) + n > max_points:
+            if total + n > max_points:
                 raise InvalidInput(f"sampling within {chord} mm would need more than {max_points} points")
+            total += n
             params.append(np.linspace(a, b, n + 1)[:-1])
         params.append(np.array([U[-1]]))
         return np.concatenate(params)
