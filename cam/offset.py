@@ -33,7 +33,7 @@ import numpy as np
 from cam import tolerances
 from cam.contour import Contour
 from cam.errors import InvalidInput, OffsetError
-from cam.seg2d import Segments, all_intersections, distance_to_segments, segments_of
+from cam.seg2d import Segments, all_intersections, distance_to_segments, segments_of, split_order
 
 __all__ = ["offset", "offset_many", "offset_curve", "fit_arcs", "curve_to_contour", "distance_to_contours",
            "raw_offset", "orient_region"]
@@ -206,7 +206,7 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     own = np.concatenate([np.arange(n), np.arange(n), ii, jj])
     frc = np.concatenate([np.zeros(n), np.ones(n), hits[:, 0], hits[:, 1]])
     pxy = np.vstack([p0, p1, hits[:, 2:4], hits[:, 2:4]])
-    order = np.lexsort((frc, own))
+    order = split_order(own, frc, n)  # np.lexsort((frc, own)), compiled
     own, frc, pxy = own[order], frc[order], pxy[order]
     # merge split points that coincide (within eps) with their predecessor on the same segment;
     # the segment's own end point wins
@@ -250,6 +250,7 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     if not np.any(ok):
         return []
     starts, ends, owner, fa, fb = starts[ok], ends[ok], owner[ok], fa[ok], fb[ok]
+    mids = probes[ok]
     sweeps = np.where(segs.arc[owner], segs.sw[owner] * (fb - fa), 0.0)
 
     # stitch: cluster end points within a small tolerance, then walk edges node to node
@@ -268,7 +269,6 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     used = np.zeros(m, dtype=bool)
     # a slice and its exact reverse (two walls of a slot exactly 2|d| wide, offset onto the same
     # centre line) bound nothing: drop both so no zero-width spike is left in a boundary
-    mids = segs.point_at(owner, 0.5 * (fa + fb))
     # only slices whose (end, start) node pair also occurs reversed can pair up; the Python pass
     # below sees just those, in their original order
     nn = np.int64(max(int(node.max()) + 1, 1)) if m else np.int64(1)

@@ -505,6 +505,42 @@ def _pair_intersections(i, j, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, out):
 
 
 @njit(cache=True)
+def split_order(own, frc, n):
+    """The permutation ``np.lexsort((frc, own))`` for owners in ``[0, n)``: by owner, then by
+    fraction, ties in input order (a stable bucket pass, then a stable sort inside each bucket)."""
+    m = len(own)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for k in range(m):
+        ptr[own[k] + 1] += 1
+    for i in range(n):
+        ptr[i + 1] += ptr[i]
+    fill = ptr[:-1].copy()
+    order = np.empty(m, dtype=np.int64)
+    for k in range(m):
+        o = own[k]
+        order[fill[o]] = k
+        fill[o] += 1
+    for i in range(n):
+        lo = ptr[i]
+        hi = ptr[i + 1]
+        if hi - lo <= 24:
+            # insertion sort: stable, and the buckets are short
+            for a in range(lo + 1, hi):
+                v = order[a]
+                f = frc[v]
+                b = a - 1
+                while b >= lo and frc[order[b]] > f:
+                    order[b + 1] = order[b]
+                    b -= 1
+                order[b + 1] = v
+        else:
+            idx = order[lo:hi].copy()
+            srt = np.argsort(frc[idx], kind="mergesort")
+            order[lo:hi] = idx[srt]
+    return order
+
+
+@njit(cache=True)
 def concave_cuts(concave, n, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, fs, fe, start_pt, end_pt):
     """Cut raw offsets i and i + 1 (mod n) at each concave vertex i at their crossing nearest to it.
 
