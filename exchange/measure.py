@@ -7,7 +7,8 @@ placed several times once, cadquery returns the area of shells and the length of
 * counts: ``TopExp.MapShapes`` (each placed instance counts separately);
 * volume: ``BRepGProp.VolumeProperties_s(shape, props, OnlyClosed=True)`` -- closed solids only;
 * area: ``BRepGProp.SurfaceProperties_s``;
-* box: ``BRepBndLib.AddOptimal_s(shape, box, useTriangulation=False, useShapeTolerance=False)``;
+* box: ``BRepBndLib.AddOptimal_s(shape, box, useTriangulation=False, useShapeTolerance=False)``
+  (the same union, formed without faces that cannot change it: :func:`optimal_box`);
 * validity: ``BRepCheck_Analyzer``;
 * surface types: ``BRepAdaptor_Surface(face).GetType()`` per unique face.
 
@@ -103,6 +104,69 @@ def bbox(shape) -> list | None:
     return [float(v) for v in box.Get()]
 
 
+#: surface types whose plain ``BRepBndLib.Add`` box provably contains the face (B-spline and
+#: Bezier: convex hull of the poles of the face's spans; sphere, torus: analytic bounds), and
+#: whose ``AddOptimal`` runs a costly global search (~0.1 s a face)
+_BOUNDED_TYPES = ("GeomAbs_BSplineSurface", "GeomAbs_BezierSurface", "GeomAbs_Sphere", "GeomAbs_Torus")
+
+
+def optimal_box(shape) -> list | None:
+    """The box :func:`bbox` returns, computed face by face, skipping faces that cannot matter.
+
+    ``BRepBndLib.AddOptimal`` forms the union of the optimal boxes of every face occurrence,
+    every edge not in a face and every vertex not in an edge (with no shape tolerance, no gap
+    is added). The same union is built here, but a B-spline, sphere or torus face whose cheap
+    conservative box (``BRepBndLib.Add``) already lies inside the union of the other pieces
+    cannot change it, so its expensive optimal box is not computed. Faces are therefore taken
+    cheapest first. The result is the same box, not an approximation.
+    """
+    from OCP import GeomAbs
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepBndLib import BRepBndLib
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_VERTEX
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    bounded = {getattr(GeomAbs, n) for n in _BOUNDED_TYPES}
+    first, later = [], []
+    for kind, avoid in ((TopAbs_FACE, None), (TopAbs_EDGE, TopAbs_FACE), (TopAbs_VERTEX, TopAbs_EDGE)):
+        ex = TopExp_Explorer(shape, kind) if avoid is None else TopExp_Explorer(shape, kind, avoid)
+        while ex.More():
+            s = ex.Current()
+            if kind == TopAbs_FACE and BRepAdaptor_Surface(TopoDS.Face_s(s), False).GetType() in bounded:
+                later.append(s)
+            else:
+                first.append(s)
+            ex.Next()
+    lo = [float("inf")] * 3
+    hi = [float("-inf")] * 3
+
+    def add(s):
+        b = Bnd_Box()
+        BRepBndLib.AddOptimal_s(s, b, False, False)
+        if b.IsVoid():
+            return
+        v = b.Get()
+        for i in range(3):
+            lo[i] = min(lo[i], v[i])
+            hi[i] = max(hi[i], v[i + 3])
+
+    for s in first:
+        add(s)
+    for s in later:
+        c = Bnd_Box()
+        BRepBndLib.Add_s(s, c, False)
+        if not c.IsVoid():
+            v = c.Get()
+            if all(lo[i] <= v[i] and v[i + 3] <= hi[i] for i in range(3)):
+                continue
+        add(s)
+    if not all(x <= y for x, y in zip(lo, hi)):
+        return None
+    return [float(x) for x in (*lo, *hi)]
+
+
 def surface_types(shape) -> dict:
     """Histogram of surface types over unique faces, most common first."""
     from OCP.BRepAdaptor import BRepAdaptor_Surface
@@ -157,22 +221,14 @@ def _rotation(loc):
     return r, t, rigid
 
 
-def _is_signed_permutation(r) -> bool:
-    import numpy as np
-
-    a = np.abs(r)
-    return bool(np.all((a < 1e-15) | (np.abs(a - 1.0) < 1e-15)))
-
-
 def measure(shape) -> Measure:
     """All figures of ``shape`` with the one exact method described in the module docstring.
 
     Assemblies place the same part many times. Volume, area and validity do not change under
-    a rigid placement, and the box of a part moved by a translation combined with a rotation
-    by multiples of 90 degrees is its own box moved the same way, so each distinct part is
-    measured once and its figures reused for its instances (exactly the sums OCCT forms over
-    the whole compound, up to round-off). Placements with a scale, a mirror or another
-    rotation are measured directly.
+    a rigid placement, so each distinct part is measured once and its figures reused for its
+    instances (exactly the sums OCCT forms over the whole compound, up to round-off);
+    placements with a scale or a mirror are measured directly. The box is OCCT's optimal box
+    of the whole shape, formed without the faces that cannot change it (:func:`optimal_box`).
 
     Parameters
     ----------
@@ -201,11 +257,10 @@ def _measure(shape) -> Measure:
     """All figures of ``shape`` with the one exact method described in the module docstring.
 
     Assemblies place the same part many times. Volume, area and validity do not change under
-    a rigid placement, and the box of a part moved by a translation combined with a rotation
-    by multiples of 90 degrees is its own box moved the same way, so each distinct part is
-    measured once and its figures reused for its instances (exactly the sums OCCT forms over
-    the whole compound, up to round-off). Placements with a scale, a mirror or another
-    rotation are measured directly.
+    a rigid placement, so each distinct part is measured once and its figures reused for its
+    instances (exactly the sums OCCT forms over the whole compound, up to round-off);
+    placements with a scale or a mirror are measured directly. The box is OCCT's optimal box
+    of the whole shape, formed without the faces that cannot change it (:func:`optimal_box`).
 
     Parameters
     ----------
@@ -215,7 +270,6 @@ def _measure(shape) -> Measure:
     -------
     Measure
     """
-    import numpy as np
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopTools import TopTools_IndexedMapOfShape
 
@@ -227,28 +281,19 @@ def _measure(shape) -> Measure:
         cache: dict = {}
         vol = ar = 0.0
         valid = True
-        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         for leaf in _leaves(shape):
-            r, t, rigid = _rotation(leaf.Location())
+            _, _, rigid = _rotation(leaf.Location())
             if rigid:
                 proto = leaf.Located(TopLoc_Location())
                 key = (protos.Add(proto), int(leaf.Orientation()))
                 if key not in cache:
-                    cache[key] = (volume(proto), area(proto), is_valid(proto), bbox(proto))
-                v, a, ok, box = cache[key]
-                if box is not None and not _is_signed_permutation(r):
-                    box = bbox(leaf)
-                elif box is not None:
-                    corners = np.array([box[:3], box[3:]]) @ r.T + t
-                    box = list(corners.min(axis=0)) + list(corners.max(axis=0))
+                    cache[key] = (volume(proto), area(proto), is_valid(proto))
+                v, a, ok = cache[key]
             else:
-                v, a, ok, box = volume(leaf), area(leaf), is_valid(leaf), bbox(leaf)
+                v, a, ok = volume(leaf), area(leaf), is_valid(leaf)
             vol += v
             ar += a
             valid = valid and ok
-            if box is not None:
-                lo = np.minimum(lo, box[:3])
-                hi = np.maximum(hi, box[3:])
-        box = None if not np.all(np.isfinite(lo)) else [float(x) for x in (*lo, *hi)]
+        box = optimal_box(shape)
         return Measure(**counts, volume_mm3=float(vol), area_mm2=float(ar), bbox_mm=box, valid=valid,
                        surface_types=surface_types(shape))
