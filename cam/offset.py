@@ -33,7 +33,7 @@ import numpy as np
 from cam import tolerances
 from cam.contour import Contour
 from cam.errors import InvalidInput, OffsetError
-from cam.seg2d import Segments, all_intersections, distance_to_segments, segments_of, split_order
+from cam.seg2d import Segments, all_intersections, distance_to_segments, segments_of, split_order, walk_slices
 
 __all__ = ["offset", "offset_many", "offset_curve", "fit_arcs", "curve_to_contour", "distance_to_contours",
            "raw_offset", "orient_region"]
@@ -294,62 +294,22 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     n_nodes = int(node.max()) + 1 if len(node) else 0
     out_ptr = np.zeros(n_nodes + 1, dtype=np.int64)
     np.cumsum(np.bincount(ns, minlength=n_nodes), out=out_ptr[1:])
-    by_start_l = by_start.tolist()
-    out_ptr_l = out_ptr.tolist()
     indeg = np.bincount(ne, minlength=n_nodes)
-    ns_l, ne_l, owner_l = ns.tolist(), ne.tolist(), owner.tolist()
-    used_l = used.tolist()
-
-    def walk(e0):
-        """Follow slices end to start; on a dead end back up (a short slice on a near-tangent loop can
-        pass the distance test by rounding) and take the next candidate at an earlier node."""
-        chain = [e0]
-        alts: list[list[int]] = [[]]
-        used_l[e0] = True
-        backs = 0
-        home = ns_l[e0]
-        while True:
-            cur = chain[-1]
-            at = ne_l[cur]
-            if closed and at == home:
-                return chain, True
-            cand = [e for e in by_start_l[out_ptr_l[at]:out_ptr_l[at + 1]] if not used_l[e]]
-            if cand:
-                if len(cand) > 1:
-                    # prefer the slice continuing the same raw segment, then the next raw segment
-                    oc = owner_l[cur]
-                    cand.sort(key=lambda e: (owner_l[e] - oc) % n)
-                used_l[cand[0]] = True
-                chain.append(cand[0])
-                alts.append(cand[1:])
-                continue
-            if not closed or at == home:
-                return chain, bool(at == home)
-            # back up: drop slices (they stay used) until a node offers another way on
-            while len(chain) > 1 and backs < 32:
-                chain.pop()
-                rest = [e for e in alts.pop() if not used_l[e]]
-                backs += 1
-                if rest:
-                    used_l[rest[0]] = True
-                    chain.append(rest[0])
-                    alts.append(rest[1:])
-                    break
-            else:
-                log.debug("dead end at %s after %d slices", ends[cur], len(chain))
-                return chain, False
 
     pieces: list[Contour] = []
-    order = list(range(m))
-    if not closed:
+    if closed:
+        order = np.arange(m, dtype=np.int64)
+    else:
         # open chains start where nothing comes in
-        order = np.argsort(indeg[ns] > 0, kind="stable").tolist()
-    for e0 in order:
-        if used_l[e0]:
-            continue
-        chain, is_loop = walk(e0)
+        order = np.argsort(indeg[ns] > 0, kind="stable").astype(np.int64)
+    chains, cptr, loops = walk_slices(order, closed, ns.astype(np.int64), ne.astype(np.int64),
+                                      owner.astype(np.int64), n, by_start.astype(np.int64), out_ptr, used)
+    for k in range(len(loops)):
+        chain = chains[cptr[k]:cptr[k + 1]]
+        is_loop = bool(loops[k])
         if closed and not is_loop:
-            log.debug("dropping an unclosed chain of %d slices (%s -> %s)", len(chain), owner[chain[0]], owner[chain[-1]])
+            log.debug("dropping an unclosed chain of %d slices (%s -> %s)", len(chain), owner[chain[0]],
+                      owner[chain[-1]])
             continue
         pieces.append(_assemble(chain, starts, ends, owner, fa, fb, sweeps, closed=closed and is_loop))
     return [p for p in pieces if p is not None]

@@ -505,6 +505,120 @@ def _pair_intersections(i, j, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, out):
 
 
 @njit(cache=True)
+def walk_slices(order, closed, ns, ne, owner, n, by_start, out_ptr, used):
+    """Chain slices end to start into pieces (the stitching walk of :mod:`cam.offset`).
+
+    From each unused slice in ``order``, follow the unused slices leaving the current end node,
+    preferring the one whose raw segment follows soonest (``(owner - owner_cur) % n``, ties in
+    slice order); on a dead end of a closed walk back up (at most 32 slices, which stay used)
+    to the last node with another way on. ``used`` (M,) bool is updated in place.
+
+    Returns
+    -------
+    chains : (T,) int64
+        Slices of all walks, one after another.
+    ptr : (W + 1,) int64
+        Walk k is ``chains[ptr[k]:ptr[k + 1]]``.
+    loop : (W,) bool
+        Whether walk k came back to its start node.
+    """
+    m = len(ns)
+    chains = np.empty(m, dtype=np.int64)
+    ptr = np.zeros(m + 1, dtype=np.int64)
+    loop = np.zeros(m, dtype=np.bool_)
+    nw = 0
+    nt = 0
+    chain = np.empty(m, dtype=np.int64)
+    alt = np.empty(m, dtype=np.int64)      # alternatives of every chain level, level after level
+    alt_lo = np.empty(m + 1, dtype=np.int64)
+    cand = np.empty(m, dtype=np.int64)
+    keys = np.empty(m, dtype=np.int64)
+    for q in range(len(order)):
+        e0 = order[q]
+        if used[e0]:
+            continue
+        used[e0] = True
+        chain[0] = e0
+        nc = 1
+        alt_lo[0] = 0
+        alt_lo[1] = 0
+        backs = 0
+        home = ns[e0]
+        is_loop = False
+        while True:
+            cur = chain[nc - 1]
+            at = ne[cur]
+            if closed and at == home:
+                is_loop = True
+                break
+            k = 0
+            for t in range(out_ptr[at], out_ptr[at + 1]):
+                e = by_start[t]
+                if not used[e]:
+                    cand[k] = e
+                    keys[k] = (owner[e] - owner[cur]) % n
+                    k += 1
+            if k > 0:
+                # stable insertion sort by key
+                for a in range(1, k):
+                    ce = cand[a]
+                    ck = keys[a]
+                    b = a - 1
+                    while b >= 0 and keys[b] > ck:
+                        cand[b + 1] = cand[b]
+                        keys[b + 1] = keys[b]
+                        b -= 1
+                    cand[b + 1] = ce
+                    keys[b + 1] = ck
+                used[cand[0]] = True
+                chain[nc] = cand[0]
+                lo = alt_lo[nc]
+                if lo + k > len(alt):
+                    grown = np.empty(2 * len(alt) + k, dtype=np.int64)
+                    grown[:lo] = alt[:lo]
+                    alt = grown
+                for a in range(1, k):
+                    alt[lo + a - 1] = cand[a]
+                nc += 1
+                alt_lo[nc] = lo + k - 1
+                continue
+            if not closed or at == home:
+                is_loop = at == home
+                break
+            # back up: drop slices (they stay used) until a node offers another way on
+            resumed = False
+            while nc > 1 and backs < 32:
+                nc -= 1
+                backs += 1
+                lo = alt_lo[nc]
+                hi = alt_lo[nc + 1]
+                w = lo
+                for a in range(lo, hi):
+                    if not used[alt[a]]:
+                        alt[w] = alt[a]
+                        w += 1
+                if w > lo:
+                    first = alt[lo]
+                    used[first] = True
+                    chain[nc] = first
+                    for a in range(lo + 1, w):
+                        alt[a - 1] = alt[a]
+                    nc += 1
+                    alt_lo[nc] = w - 1
+                    resumed = True
+                    break
+            if not resumed:
+                is_loop = False
+                break
+        chains[nt:nt + nc] = chain[:nc]
+        nt += nc
+        loop[nw] = is_loop
+        nw += 1
+        ptr[nw] = nt
+    return chains[:nt], ptr[:nw + 1], loop[:nw]
+
+
+@njit(cache=True)
 def split_order(own, frc, n):
     """The permutation ``np.lexsort((frc, own))`` for owners in ``[0, n)``: by owner, then by
     fraction, ties in input order (a stable bucket pass, then a stable sort inside each bucket)."""
