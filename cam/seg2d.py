@@ -707,6 +707,14 @@ def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items
     res = np.empty((cap, 4))
     n = 0
     tmp = np.empty((4, 4))
+    # cell of each box's lower corner; the cell of the pair's overlap corner is the larger of
+    # the two (the cell index is monotone in the coordinate)
+    nb = len(x0)
+    bix = np.empty(nb, dtype=np.int64)
+    biy = np.empty(nb, dtype=np.int64)
+    for i in range(nb):
+        bix[i] = min(max(int((bb[i, 0] - gx0) / h), 0), nx - 1)
+        biy[i] = min(max(int((bb[i, 1] - gy0) / h), 0), ny - 1)
     for c in range(nx * ny):
         cix = c // ny
         ciy = c % ny
@@ -719,21 +727,8 @@ def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items
                 if bb[i, 1] > bb[j, 3] + eps or bb[j, 1] > bb[i, 3] + eps:
                     continue
                 # handle the pair once: in the lowest cell both boxes share
-                ox = max(bb[i, 0], bb[j, 0])
-                oy = max(bb[i, 1], bb[j, 1])
-                cx0 = min(max(int((ox - gx0) / h), 0), nx - 1)
-                cy0 = min(max(int((oy - gy0) / h), 0), ny - 1)
-                # the shared lowest cell must also be one both boxes were entered into
-                ixa = min(max(int((bb[i, 0] - gx0) / h), 0), nx - 1)
-                ixb = min(max(int((bb[j, 0] - gx0) / h), 0), nx - 1)
-                iya = min(max(int((bb[i, 1] - gy0) / h), 0), ny - 1)
-                iyb = min(max(int((bb[j, 1] - gy0) / h), 0), ny - 1)
-                ex = max(ixa, ixb)
-                ey = max(iya, iyb)
-                if cx0 < ex:
-                    cx0 = ex
-                if cy0 < ey:
-                    cy0 = ey
+                cx0 = max(bix[i], bix[j])
+                cy0 = max(biy[i], biy[j])
                 if cix != cx0 or ciy != cy0:
                     continue
                 a, b = (i, j) if i < j else (j, i)
