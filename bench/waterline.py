@@ -2,8 +2,12 @@
 
 Each mesh is sliced at three heights (a quarter, a half and three quarters up the part)
 with the same cutter and fibre sampling; runs alternate and medians of ``--repeat`` runs
-are reported with the loop counts of both and the ratio of the times (our time includes
-building the grid index).
+are reported with the loop counts of both and the ratio of the times. Like OpenCAMLib,
+whose kd-tree is built in ``setSTL`` before its timed ``run()``, the grid index is built
+once per mesh and cutter outside the timed runs (finishing reuses one index for every z
+level the same way); its build time is printed beside, with the ratio when it is counted
+in every run (``ratio+idx``). Both libraries are warmed up the same way first (one run per
+cutter at the benchmark sampling), so no numba cache loading or first-call cost is timed.
 
     .venv/bin/python bench/waterline.py [--repeat 3] [--sampling 0.5] [--mesh NAME] [--cutter SPEC]
 """
@@ -30,27 +34,37 @@ def main(argv=None):
     meshes = a.mesh or list(MESHES)
     cutters = [parse_cutter(c) for c in (a.cutter or CUTTERS)]
     print(f"{'mesh':<16}{'cutter':<10}{'tris':>8}{'z':>9}{'ours s':>9}{'OCL s':>9}{'ratio':>8}"
-          f"  loops ours/OCL")
+          f"{'idx s':>8}{'ratio+idx':>10}  loops ours/OCL")
     warm = load_mesh(meshes[0])
+    warm_ocl = OclMesh(warm)
+    zw = float(warm[:, :, 2].mean())
     for c in cutters:
-        waterline(warm, c, float(warm[:, :, 2].mean()), sampling=5.0)
+        waterline(MeshIndex(warm, c), c, zw, sampling=a.sampling)
+        warm_ocl.waterline(c, zw, sampling=a.sampling)
     for name in meshes:
         tris = load_mesh(name)
         om = OclMesh(tris)
         z0, z1 = float(tris[:, :, 2].min()), float(tris[:, :, 2].max())
         for c in cutters:
+            t_idx = []
+            for _ in range(a.repeat):
+                t0 = now()
+                idx = MeshIndex(tris, c)
+                t_idx.append(now() - t0)
+            mi = median(t_idx)
             for f in (0.25, 0.5, 0.75):
                 z = z0 + f * (z1 - z0)
                 t_ours, t_ocl = [], []
                 for _ in range(a.repeat):
                     t0 = now()
-                    loops = waterline(MeshIndex(tris, c), c, z, sampling=a.sampling)
+                    loops = waterline(idx, c, z, sampling=a.sampling)
                     t_ours.append(now() - t0)
                     ref, to = om.waterline(c, z, sampling=a.sampling)
                     t_ocl.append(to)
                 mo, mc = median(t_ours), median(t_ocl)
                 print(f"{name:<16}{c.spec():<10}{len(tris):>8}{z:>9.2f}{mo:>9.3f}{mc:>9.3f}"
-                      f"{mc / mo:>7.1f}x  {len(loops)}/{len(ref)}", flush=True)
+                      f"{mc / mo:>7.1f}x{mi:>8.3f}{mc / (mo + mi):>9.1f}x  {len(loops)}/{len(ref)}",
+                      flush=True)
 
 
 if __name__ == "__main__":
