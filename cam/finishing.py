@@ -35,6 +35,7 @@ from numba import njit
 from cam import scallop as _scallop
 from cam.cutters import Ball, Cutter
 from cam.dropcutter import MeshIndex
+from cam.options import parse_enum
 from cam.errors import InvalidInput
 from cam.toolpath import Toolpath, ToolpathBuilder
 from cam.waterline import waterline
@@ -59,14 +60,7 @@ class Pattern(str, Enum):
     ONEWAY = "oneway"
 
 
-def _enum(cls, value, what):
-    if isinstance(value, cls):
-        return value
-    try:
-        return cls(str(value).lower())
-    except ValueError:
-        valid = ", ".join(m.value for m in cls)
-        raise InvalidInput(f"unknown {what} {value!r}; valid: {valid}") from None
+_enum = parse_enum
 
 
 def _positive(name, v, *, allow_none=True):
