@@ -154,14 +154,23 @@ def optimal_box(shape) -> list | None:
 
     for s in first:
         add(s)
+    pending = []
     for s in later:
         c = Bnd_Box()
         BRepBndLib.Add_s(s, c, False)
-        if not c.IsVoid():
-            v = c.Get()
-            if all(lo[i] <= v[i] and v[i + 3] <= hi[i] for i in range(3)):
-                continue
-        add(s)
+        pending.append((s, None if c.IsVoid() else c.Get()))
+
+    def overhang(v):
+        if v is None:
+            return float("inf")
+        return max(max(lo[i] - v[i], v[i + 3] - hi[i]) for i in range(3))
+
+    # The face reaching farthest out first: its exact box tends to cover the others.
+    while pending:
+        k, far = max(enumerate(overhang(v) for _, v in pending), key=lambda kv: kv[1])
+        if far <= 0.0:
+            break
+        add(pending.pop(k)[0])
     if not all(x <= y for x, y in zip(lo, hi)):
         return None
     return [float(x) for x in (*lo, *hi)]
