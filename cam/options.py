@@ -15,13 +15,17 @@ E = TypeVar("E", bound=Enum)
 __all__ = ["parse_enum"]
 
 
-def parse_enum(enum_cls: type[E], value, what: str) -> E:
-    """``enum_cls`` member for ``value``; ``what`` names the option in the error message."""
+def parse_enum(enum_cls: type[E], value, what: str, *, error: type[Exception] = InvalidInput) -> E:
+    """``enum_cls`` member for ``value``; ``what`` names the option in the error message.
+
+    ``_`` and ``-`` are interchangeable (``char_count`` = ``char-count``). ``error`` is the
+    exception class raised for an unknown value (default :class:`InvalidInput`).
+    """
     if isinstance(value, enum_cls):
         return value
-    s = str(value).strip().lower()
+    s = str(value).strip().lower().replace("_", "-")
     for m in enum_cls:
-        if s in (str(m.value).lower(), m.name.lower()):
+        if s in (str(m.value).lower().replace("_", "-"), m.name.lower().replace("_", "-")):
             return m
     valid = ", ".join(str(m.value) for m in enum_cls)
-    raise InvalidInput(f"unknown {what} {value!r}; valid: {valid}")
+    raise error(f"unknown {what} {value!r}; valid: {valid}")

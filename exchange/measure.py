@@ -263,22 +263,7 @@ def measure(shape) -> Measure:
 
 
 def _measure(shape) -> Measure:
-    """All figures of ``shape`` with the one exact method described in the module docstring.
-
-    Assemblies place the same part many times. Volume, area and validity do not change under
-    a rigid placement, so each distinct part is measured once and its figures reused for its
-    instances (exactly the sums OCCT forms over the whole compound, up to round-off);
-    placements with a scale or a mirror are measured directly. The box is OCCT's optimal box
-    of the whole shape, formed without the faces that cannot change it (:func:`optimal_box`).
-
-    Parameters
-    ----------
-    shape : OCP.TopoDS.TopoDS_Shape
-
-    Returns
-    -------
-    Measure
-    """
+    """:func:`measure` without the translation of OCCT failures."""
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopTools import TopTools_IndexedMapOfShape
 

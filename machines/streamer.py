@@ -25,6 +25,7 @@ from typing import Callable, Iterable, Sequence
 
 import serial
 
+from cam.options import parse_enum
 from machines.errors import (AlarmError, ControllerError, Interrupted, MachineError, PortLost,
                              ProgramRejected, ResponseTimeout, StreamAborted)
 from machines.grbl import protocol as P
@@ -53,12 +54,7 @@ class Protocol(enum.Enum):
 
     @classmethod
     def parse(cls, v: "Protocol | str") -> "Protocol":
-        if isinstance(v, cls):
-            return v
-        try:
-            return cls(str(v).lower().replace("_", "-"))
-        except ValueError:
-            raise ValueError(f"protocol {v!r}; valid: {', '.join(p.value for p in cls)}") from None
+        return parse_enum(cls, v, "protocol", error=ValueError)
 
 
 class OnError(enum.Enum):
@@ -69,12 +65,7 @@ class OnError(enum.Enum):
 
     @classmethod
     def parse(cls, v: "OnError | str") -> "OnError":
-        if isinstance(v, cls):
-            return v
-        try:
-            return cls(str(v).lower())
-        except ValueError:
-            raise ValueError(f"on-error {v!r}; valid: {', '.join(p.value for p in cls)}") from None
+        return parse_enum(cls, v, "on-error", error=ValueError)
 
 
 # ---------------------------------------------------------------------- program

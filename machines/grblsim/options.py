@@ -6,6 +6,7 @@ import enum
 from dataclasses import dataclass
 from urllib.parse import parse_qs, urlsplit
 
+from cam.options import parse_enum
 from machines.errors import MachineError
 
 
@@ -21,12 +22,7 @@ class Timing(enum.Enum):
 
     @classmethod
     def parse(cls, value: "Timing | str") -> "Timing":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise SimOptionError(f"timing={value!r}; valid: {', '.join(t.value for t in cls)}") from None
+        return parse_enum(cls, value, "timing", error=SimOptionError)
 
 
 @dataclass(frozen=True)
