@@ -397,23 +397,46 @@ def _build_grid(T, R, ox, oy, cs, nx, ny):
 
 
 # ----------------------------------------------------------------------------- Python API
+@njit(cache=True)
+def _table_rows(t):
+    """Unsorted (M, 17) records: vertices, upward unit normal, top height, XY box."""
+    m = t.shape[0]
+    T = np.empty((m, _NCOL))
+    for j in range(m):
+        ax, ay, az = t[j, 0, 0], t[j, 0, 1], t[j, 0, 2]
+        ux, uy, uz = t[j, 1, 0] - ax, t[j, 1, 1] - ay, t[j, 1, 2] - az
+        vx, vy, vz = t[j, 2, 0] - ax, t[j, 2, 1] - ay, t[j, 2, 2] - az
+        nx = uy * vz - uz * vy
+        ny = uz * vx - ux * vz
+        nz = ux * vy - uy * vx
+        ln = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if ln > 0:
+            nx, ny, nz = nx / ln, ny / ln, nz / ln
+        else:
+            nx = ny = nz = 0.0
+        if nz < 0:  # the side facing up is the one a cutter can rest on
+            nx, ny, nz = -nx, -ny, -nz
+        for v in range(3):
+            for a in range(3):
+                T[j, 3 * v + a] = t[j, v, a]
+        T[j, _NX] = nx
+        T[j, _NY] = ny
+        T[j, _NZ] = nz
+        T[j, _ZMAX] = max(t[j, 0, 2], t[j, 1, 2], t[j, 2, 2])
+        T[j, _XMIN] = min(t[j, 0, 0], t[j, 1, 0], t[j, 2, 0])
+        T[j, _XMAX] = max(t[j, 0, 0], t[j, 1, 0], t[j, 2, 0])
+        T[j, _YMIN] = min(t[j, 0, 1], t[j, 1, 1], t[j, 2, 1])
+        T[j, _YMAX] = max(t[j, 0, 1], t[j, 1, 1], t[j, 2, 1])
+    return T
+
+
 def _triangle_table(triangles: np.ndarray) -> np.ndarray:
-    """(M, 17) records sorted by top height, highest first."""
-    t = triangles
-    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-    ln = np.linalg.norm(n, axis=1)
-    ok = ln > 0
-    n[ok] /= ln[ok, None]
-    n[~ok] = 0.0
-    n[n[:, 2] < 0] *= -1.0  # the side facing up is the one a cutter can rest on
-    T = np.empty((len(t), _NCOL))
-    T[:, :9] = t.reshape(-1, 9)
-    T[:, _NX:_NZ + 1] = n
-    T[:, _ZMAX] = t[:, :, 2].max(axis=1)
-    T[:, _XMIN] = t[:, :, 0].min(axis=1)
-    T[:, _XMAX] = t[:, :, 0].max(axis=1)
-    T[:, _YMIN] = t[:, :, 1].min(axis=1)
-    T[:, _YMAX] = t[:, :, 1].max(axis=1)
+    """(M, 17) records sorted by top height, highest first.
+
+    Built in one compiled pass: the numpy version spent ~40 ms on a 54k-triangle mesh in
+    strided min/max reductions, most of a whole drop-cutter batch.
+    """
+    T = _table_rows(triangles)
     order = np.argsort(-T[:, _ZMAX], kind="stable")
     return np.ascontiguousarray(T[order])
 
@@ -460,10 +483,11 @@ class MeshIndex:
         self.n_triangles = len(t)
         self.T = _triangle_table(t) if len(t) else np.zeros((0, _NCOL))
         if len(t):
-            lo = t.reshape(-1, 3)[:, :2].min(axis=0) - self.R
-            hi = t.reshape(-1, 3)[:, :2].max(axis=0) + self.R
-            self.zmin = float(t[:, :, 2].min())
-            self.zmax = float(t[:, :, 2].max())
+            T = self.T
+            lo = np.array([T[:, _XMIN].min(), T[:, _YMIN].min()]) - self.R
+            hi = np.array([T[:, _XMAX].max(), T[:, _YMAX].max()]) + self.R
+            self.zmin = float(min(T[:, _Z0].min(), T[:, _Z1].min(), T[:, _Z2].min()))
+            self.zmax = float(T[:, _ZMAX].max())
         else:
             lo = np.zeros(2)
             hi = np.ones(2)
