@@ -348,45 +348,58 @@ def _reach(T, j, px, py, reach):
 
 
 @njit(cache=True)
-def _visit(T, j, R, ox, oy, cs, nx, ny, reach, counts, items, fill, mode):
+def _cells_of(T, j, R, ox, oy, cs, nx, ny, reach, out, pos):
+    """Cells triangle j reaches: counted (``out`` empty) or written from ``out[pos]`` on."""
     i0 = max(0, int(math.floor((T[j, _XMIN] - R - ox) / cs)))
     i1 = min(nx - 1, int(math.floor((T[j, _XMAX] + R - ox) / cs)))
     k0 = max(0, int(math.floor((T[j, _YMIN] - R - oy) / cs)))
     k1 = min(ny - 1, int(math.floor((T[j, _YMAX] + R - oy) / cs)))
     small = (i1 - i0) <= 1 and (k1 - k0) <= 1
+    n = 0
     for k in range(k0, k1 + 1):
         for i in range(i0, i1 + 1):
             if not small and not _reach(T, j, ox + (i + 0.5) * cs, oy + (k + 0.5) * cs, reach):
                 continue
-            c = k * nx + i
-            if mode == 0:
-                counts[c] += 1
-            else:
-                items[fill[c]] = j
-                fill[c] += 1
+            if out.shape[0]:
+                out[pos + n] = k * nx + i
+            n += 1
+    return n
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _build_grid(T, R, ox, oy, cs, nx, ny):
     m = T.shape[0]
     # a cell is reached if its centre is within R + half its diagonal of the triangle
     reach = R + 0.5 * math.sqrt(2.0) * cs
     nc = nx * ny
-    counts = np.zeros(nc, dtype=np.int64)
-    dummy = np.zeros(1, dtype=np.int64)
+    # Both reach passes run per triangle on all cores (no shared writes); a stable counting
+    # sort by cell then keeps each cell's triangles in table order, i.e. highest first.
+    none = np.zeros(0, dtype=np.int64)
+    per = np.zeros(m, dtype=np.int64)
+    for j in prange(m):
+        per[j] = _cells_of(T, j, R, ox, oy, cs, nx, ny, reach, none, 0)
+    first = np.zeros(m + 1, dtype=np.int64)
     for j in range(m):
-        _visit(T, j, R, ox, oy, cs, nx, ny, reach, counts, dummy, dummy, 0)
+        first[j + 1] = first[j] + per[j]
+    total = first[m]
+    cell_of = np.empty(total, dtype=np.int64)
+    for j in prange(m):
+        _cells_of(T, j, R, ox, oy, cs, nx, ny, reach, cell_of, first[j])
     start = np.zeros(nc + 1, dtype=np.int64)
+    for e in range(total):
+        start[cell_of[e] + 1] += 1
     for c in range(nc):
-        start[c + 1] = start[c] + counts[c]
-    items = np.empty(start[nc], dtype=np.int64)
+        start[c + 1] += start[c]
     fill = start[:-1].copy()
-    # triangles arrive highest first, so every cell's list ends up sorted highest first
+    items = np.empty(total, dtype=np.int64)
     for j in range(m):
-        _visit(T, j, R, ox, oy, cs, nx, ny, reach, counts, items, fill, 1)
+        for e in range(first[j], first[j + 1]):
+            c = cell_of[e]
+            items[fill[c]] = j
+            fill[c] += 1
     # each entry's top and reach box stored beside it: the scan reads memory in order
-    box = np.empty((items.shape[0], 5))
-    for k in range(items.shape[0]):
+    box = np.empty((total, 5))
+    for k in prange(total):
         j = items[k]
         box[k, 0] = T[j, _ZMAX]
         box[k, 1] = T[j, _XMIN] - R
