@@ -1,0 +1,641 @@
+"""Ball-cutter CL heights on the exact B-rep: mesh drop-cutter first, then refined onto the faces.
+
+For a ball of radius ``R`` centred at ``(x, y, zc)`` resting on a part from above, ``zc`` is the
+largest ``p.z + sqrt(R² - |p.xy - (x, y)|²)`` over the points ``p`` of the part within ``R``
+horizontally: the upper envelope of the offsets of the trimmed faces, of the pipes around their
+edges and of the spheres at their vertices. Every point ``p`` of the part gives a lower bound of
+``zc``; the answer is the value at the maximiser, which is either a stationary point inside a
+face (the ball centre on the face's offset sheet: ``xy(S(u, v) + R N(u, v)) = (x, y)`` with the
+up-facing unit normal ``N``), a stationary point along an edge, or a vertex.
+
+Method, vectorised over all queries:
+
+1. the exact mesh drop-cutter (:mod:`cam.dropcutter`) on the part's triangulation, keeping for
+   each query every face whose best triangle rests within ``2 chord`` of the highest one, with
+   that triangle's contact point and its (u, v) interpolated from the triangulation's nodes;
+2. per face, Newton's method on the offset sheet from those (u, v) (one surface evaluation per
+   step: the normal's derivatives come from the Weingarten terms), accepted when it converges
+   to a point inside the face's trimming boundary (even-odd rule over the sampled pcurves);
+3. where it does not, the face's boundary edges within reach: the best of dense samples along
+   each edge (vertices included), refined by golden-section search between its neighbours;
+4. the CL is the largest of those values; it is never put below the mesh answer less the
+   chord error (counted in :attr:`ExactCL.stats` when that guard acts).
+
+Heights returned by :meth:`ExactCL.drop` are tip heights (centre - R), OpenCAMLib's convention,
+like :meth:`cam.dropcutter.MeshIndex.drop`, so :func:`cam.finishing.finish` takes either.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from cam.cutters import Ball, Cutter
+from cam.dropcutter import MeshIndex, _bound, _cell_of, _triangle
+from cam.errors import InvalidInput
+from cam.surfaces import Surface
+
+__all__ = ["ExactPart", "ExactCL", "Contact", "FACE", "EDGE", "MESH"]
+
+log = logging.getLogger(__name__)
+
+#: contact kinds reported by :meth:`ExactCL.contact`
+FACE, EDGE, MESH = 0, 1, 2
+#: most faces considered per query
+_K = 8
+#: Newton converged when the ball centre's xy is this close to the query (mm)
+_RESIDUAL = 1e-10
+_NEWTON_STEPS = 30
+_GOLDEN_STEPS = 48
+
+
+@dataclass
+class ExactPart:
+    """A B-rep as plain data: its triangulation with (u, v) per node, faces, trims and edges.
+
+    Built by :func:`exchange.brep_cl.exact_part`; every array is numpy, every surface and curve a
+    kernel object (:mod:`cam.surfaces`, :mod:`cam.curves`).
+
+    Attributes
+    ----------
+    triangles : (M, 3, 3) float64
+        Triangle vertices (mm).
+    face_index : (M,) int32
+        Face of each triangle (index into ``surfaces``).
+    uv : (M, 3, 2) float64
+        (u, v) of each triangle node on its face (nan when the triangulation has none).
+    surfaces : list of Surface or None, one per face
+        None for faces the kernel cannot represent: their CL stays on the mesh.
+    kinds : list of str, one per face
+    trims : list of (S, 2, 2) float64, one per face
+        Trimming boundary in (u, v) as segments (every pcurve of the face, any order).
+    face_edges : list of (E,) int64, one per face
+        Indices into ``edges`` of the face's boundary edges.
+    edges : list of BSpline or None
+        3D curve of each edge (None for degenerated edges).
+    chord : float
+        Linear deflection of the triangulation (mm).
+    """
+
+    triangles: np.ndarray
+    face_index: np.ndarray
+    uv: np.ndarray
+    surfaces: list
+    kinds: list
+    trims: list
+    face_edges: list
+    edges: list
+    chord: float
+
+    def __post_init__(self):
+        t = np.asarray(self.triangles, float)
+        if t.ndim != 3 or t.shape[1:] != (3, 3):
+            raise InvalidInput(f"triangles must have shape (M, 3, 3), got {t.shape}")
+        if self.face_index.shape != (len(t),) or self.uv.shape != (len(t), 3, 2):
+            raise InvalidInput("face_index must be (M,) and uv (M, 3, 2) for M triangles")
+        n = len(self.surfaces)
+        if not (len(self.kinds) == len(self.trims) == len(self.face_edges) == n):
+            raise InvalidInput("surfaces, kinds, trims and face_edges need one entry per face")
+        if len(t) and (self.face_index.min() < 0 or self.face_index.max() >= n):
+            raise InvalidInput("face_index refers to a face that does not exist")
+        if not (math.isfinite(self.chord) and self.chord > 0):
+            raise InvalidInput(f"chord must be positive, got {self.chord!r}")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Where the ball rests, per query: tip height, contact kind and point, face and (u, v).
+
+    ``kind`` is :data:`FACE` (inside a face: ``face``, ``u``, ``v`` are its parameters),
+    :data:`EDGE` (on a boundary edge or vertex: ``face`` is -1) or :data:`MESH` (left on the mesh
+    answer: no contact, or the guard acted). ``point`` is the contact point (nan if none).
+    """
+
+    z: np.ndarray
+    kind: np.ndarray
+    face: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    point: np.ndarray
+
+
+# ----------------------------------------------------------------------------- compiled parts
+@njit(cache=True)
+def _closest_bary(ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz):
+    """Barycentric coordinates of the point of triangle abc closest to p (Ericson's regions)."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return 1.0, 0.0, 0.0
+    bpx, bpy, bpz = px - bx, py - by, pz - bz
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return 0.0, 1.0, 0.0
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        t = d1 / (d1 - d3)
+        return 1.0 - t, t, 0.0
+    cpx, cpy, cpz = px - cx, py - cy, pz - cz
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return 0.0, 0.0, 1.0
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        t = d2 / (d2 - d6)
+        return 1.0 - t, 0.0, t
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return 0.0, 1.0 - t, t
+    den = va + vb + vc
+    if den == 0.0:
+        return 1.0, 0.0, 0.0
+    v = vb / den
+    w = vc / den
+    return 1.0 - v - w, v, w
+
+
+@njit(cache=True)
+def _candidates(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT,
+                xy, delta, floor):
+    """Per query: mesh tip height and up to _K faces whose best triangle is within ``delta``.
+
+    Returns best (N,), face (N, K) (-1 unused), zt (N, K) tip heights, uv (N, K, 2) and the
+    contact point (N, K, 3) of each face's best triangle.
+    """
+    n = xy.shape[0]
+    best_out = np.full(n, floor)
+    fo = np.full((n, _K), -1, dtype=np.int64)
+    zo = np.full((n, _K), -np.inf)
+    uvo = np.full((n, _K, 2), np.nan)
+    po = np.full((n, _K, 3), np.nan)
+    tj = np.full(_K, -1, dtype=np.int64)
+    for i in range(n):
+        x = xy[i, 0]
+        y = xy[i, 1]
+        c = _cell_of(x, y, ox, oy, cs, nx, ny)
+        if c < 0:
+            continue
+        best = -np.inf
+        m = 0
+        for k in range(start[c], start[c + 1]):
+            if box[k, 0] <= best - delta:
+                break
+            if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
+                continue
+            if _bound(code, R, rc, a, cot, box, k, x, y) <= best - delta:
+                continue
+            j = items[k]
+            zt = _triangle(code, R, rc, a, cot, H, T, j, x, y)
+            if zt == -np.inf:
+                continue
+            if zt > best:
+                best = zt
+            if zt < best - delta:
+                continue
+            f = faceT[j]
+            pos = -1
+            for q in range(m):
+                if fo[i, q] == f:
+                    pos = q
+                    break
+            if pos >= 0:
+                if zt > zo[i, pos]:
+                    zo[i, pos] = zt
+                    tj[pos] = j
+            elif m < _K:
+                fo[i, m] = f
+                zo[i, m] = zt
+                tj[m] = j
+                m += 1
+            else:
+                lo = 0
+                for q in range(1, m):
+                    if zo[i, q] < zo[i, lo]:
+                        lo = q
+                if zt > zo[i, lo]:
+                    fo[i, lo] = f
+                    zo[i, lo] = zt
+                    tj[lo] = j
+        if best > floor:
+            best_out[i] = best
+        for q in range(m):
+            if zo[i, q] < best - delta:
+                fo[i, q] = -1
+                continue
+            j = tj[q]
+            l0, l1, l2 = _closest_bary(T[j, 0], T[j, 1], T[j, 2], T[j, 3], T[j, 4], T[j, 5],
+                                       T[j, 6], T[j, 7], T[j, 8], x, y, zo[i, q] + R)
+            for d in range(3):
+                po[i, q, d] = l0 * T[j, d] + l1 * T[j, 3 + d] + l2 * T[j, 6 + d]
+            for d in range(2):
+                uvo[i, q, d] = l0 * uvT[j, 0, d] + l1 * uvT[j, 1, d] + l2 * uvT[j, 2, d]
+    return best_out, fo, zo, uvo, po
+
+
+@njit(cache=True)
+def _inside_trim(u, v, segs):
+    """Even-odd point-in-region test of (u, v) points against boundary segments (S, 2, 2)."""
+    n = u.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        x = u[i]
+        y = v[i]
+        c = False
+        for s in range(segs.shape[0]):
+            ya = segs[s, 0, 1]
+            yb = segs[s, 1, 1]
+            if (ya > y) != (yb > y):
+                xa = segs[s, 0, 0]
+                xb = segs[s, 1, 0]
+                if x < xa + (y - ya) * (xb - xa) / (yb - ya):
+                    c = not c
+        out[i] = c
+    return out
+
+
+# ----------------------------------------------------------------------------- face solve
+def _wrap(s: Surface, u, v):
+    """Wrap full-turn periodic directions, clamp the others to the face's parameter box."""
+    u0, u1, v0, v1 = s.domain
+    two_pi = 2 * np.pi
+    if getattr(s, "periodic_u", False) and abs((u1 - u0) - two_pi) < 1e-9:
+        u = u0 + np.mod(u - u0, two_pi)
+    if getattr(s, "periodic_v", False) and abs((v1 - v0) - two_pi) < 1e-9:
+        v = v0 + np.mod(v - v0, two_pi)
+    return np.clip(u, u0, u1), np.clip(v, v0, v1)
+
+
+def _offset_frame(s: Surface, u, v, R, sign):
+    """Ball centre O = S + R sign N, its (u, v) derivatives, the unit normal and base point."""
+    S, Su, Sv, Suu, Suv, Svv = s.derivatives(u, v)
+    n = np.cross(Su, Sv)
+    ln = np.linalg.norm(n, axis=1)
+    ok = ln > 1e-300
+    ln = np.where(ok, ln, 1.0)
+    N = n / ln[:, None]
+    nu = np.cross(Suu, Sv) + np.cross(Su, Suv)
+    nv = np.cross(Suv, Sv) + np.cross(Su, Svv)
+    Nu = (nu - N * np.einsum("kd,kd->k", N, nu)[:, None]) / ln[:, None]
+    Nv = (nv - N * np.einsum("kd,kd->k", N, nv)[:, None]) / ln[:, None]
+    k = (R * sign)[:, None]
+    return S + k * N, Su + k * Nu, Sv + k * Nv, N, S, ok
+
+
+def solve_face(s: Surface, q, u, v, R: float, *, steps: int = _NEWTON_STEPS):
+    """Newton on the up-facing offset sheet of one surface: ``xy(S + R N) = q``.
+
+    Parameters
+    ----------
+    s : Surface
+    q : (K, 2) float64
+        Ball-centre positions (mm).
+    u, v : (K,) float64
+        Starting parameters.
+    R : float
+        Ball radius (mm).
+
+    Returns
+    -------
+    zc : (K,) ball-centre heights (nan where Newton did not converge to an up-facing point)
+    u, v : (K,) final parameters
+    point : (K, 3) contact points on the surface
+    """
+    u0, u1, v0, v1 = s.domain
+    u, v = _wrap(s, np.asarray(u, float).copy(), np.asarray(v, float).copy())
+    _, Su, Sv, *_ = s.derivatives(u, v)
+    nz = np.cross(Su, Sv)[:, 2]
+    sign = np.where(nz < 0, -1.0, 1.0)
+    # a step is kept within a tenth of the box: Newton far from the answer can jump across
+    # the whole face and land on a different sheet
+    lim_u, lim_v = 0.1 * max(u1 - u0, 1e-300), 0.1 * max(v1 - v0, 1e-300)
+    active = np.ones(len(u), dtype=bool)
+    for _ in range(steps):
+        ia = np.flatnonzero(active)
+        if len(ia) == 0:
+            break
+        O, Ou, Ov, N, S, ok = _offset_frame(s, u[ia], v[ia], R, sign[ia])
+        r = q[ia] - O[:, :2]
+        res = np.hypot(r[:, 0], r[:, 1])
+        det = Ou[:, 0] * Ov[:, 1] - Ov[:, 0] * Ou[:, 1]
+        good = ok & (np.abs(det) > 1e-300)
+        done = res <= _RESIDUAL
+        dets = np.where(good, det, 1.0)
+        du = (Ov[:, 1] * r[:, 0] - Ov[:, 0] * r[:, 1]) / dets
+        dv = (-Ou[:, 1] * r[:, 0] + Ou[:, 0] * r[:, 1]) / dets
+        f = np.minimum(1.0, np.minimum(lim_u / np.maximum(np.abs(du), 1e-300),
+                                       lim_v / np.maximum(np.abs(dv), 1e-300)))
+        un, vn = _wrap(s, u[ia] + f * du, v[ia] + f * dv)
+        move = good & ~done
+        u[ia[move]] = un[move]
+        v[ia[move]] = vn[move]
+        active[ia[done | ~good]] = False
+    O, _, _, N, S, ok = _offset_frame(s, u, v, R, sign)
+    res = np.hypot(*(q - O[:, :2]).T)
+    up = (sign * N[:, 2]) > 0.0
+    conv = ok & up & (res <= 10.0 * _RESIDUAL * max(1.0, R))
+    zc = np.where(conv, O[:, 2], np.nan)
+    return zc, u, v, S
+
+
+# ----------------------------------------------------------------------------- edge solve
+def _ball_height(P, q, R):
+    """p.z + sqrt(R² - d²) for d <= R; continued beyond the disc by a steep descent."""
+    d2 = (P[..., 0] - q[..., 0]) ** 2 + (P[..., 1] - q[..., 1]) ** 2
+    inside = d2 <= R * R
+    out = P[..., 2] + np.sqrt(np.maximum(R * R - d2, 0.0))
+    return np.where(inside, out, P[..., 2] - 1e3 * (np.sqrt(d2) - R)), inside
+
+
+@dataclass
+class _EdgeSamples:
+    curve: object
+    t: np.ndarray
+    P: np.ndarray
+    lo: np.ndarray = field(default=None)
+    hi: np.ndarray = field(default=None)
+
+
+def _edge_samples(curve, R: float) -> _EdgeSamples:
+    a, b = curve.domain
+    t = np.linspace(a, b, 257)
+    P = curve.evaluate(t)
+    L = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+    n = int(min(max(math.ceil(L / (R / 16.0)), 16), 8192)) + 1
+    if n != len(t):
+        t = np.linspace(a, b, n)
+        P = curve.evaluate(t)
+    return _EdgeSamples(curve, t, P, P.min(axis=0), P.max(axis=0))
+
+
+def solve_edge(es: _EdgeSamples, q, R: float):
+    """Highest ball centre (K,) over one edge for ball centres above ``q`` (K, 2); nan if out of reach.
+
+    Returns ``(zc, point)``: the height and the contact point on the edge (K, 3).
+    """
+    K = len(q)
+    zc = np.full(K, np.nan)
+    pt = np.full((K, 3), np.nan)
+    if K == 0:
+        return zc, pt
+    f, inside = _ball_height(es.P[None, :, :], q[:, None, :], R)   # (K, n)
+    f = np.where(inside, f, -np.inf)
+    kbest = np.argmax(f, axis=1)
+    fbest = f[np.arange(K), kbest]
+    hit = np.isfinite(fbest)
+    if not hit.any():
+        return zc, pt
+    ih = np.flatnonzero(hit)
+    n = len(es.t)
+    kb = kbest[ih]
+    a = es.t[np.maximum(kb - 1, 0)].copy()
+    b = es.t[np.minimum(kb + 1, n - 1)].copy()
+    qq = q[ih]
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    x1 = b - g * (b - a)
+    x2 = a + g * (b - a)
+    f1 = _ball_height(es.curve.evaluate(x1), qq, R)[0]
+    f2 = _ball_height(es.curve.evaluate(x2), qq, R)[0]
+    for _ in range(_GOLDEN_STEPS):
+        left = f1 >= f2
+        # keep [a, x2] where f1 is the better one, else [x1, b]
+        b = np.where(left, x2, b)
+        a = np.where(left, a, x1)
+        nx1 = np.where(left, b - g * (b - a), x2)
+        nx2 = np.where(left, x1, a + g * (b - a))
+        f2n = np.where(left, f1, np.nan)
+        f1n = np.where(left, np.nan, f2)
+        new = np.where(left, nx1, nx2)
+        fnew = _ball_height(es.curve.evaluate(new), qq, R)[0]
+        f1 = np.where(left, fnew, f1n)
+        f2 = np.where(left, f2n, fnew)
+        x1, x2 = nx1, nx2
+    tm = np.where(f1 >= f2, x1, x2)
+    Pm = es.curve.evaluate(tm)
+    fm, inm = _ball_height(Pm, qq, R)
+    Pk = es.P[kb]
+    use = inm & (fm >= fbest[ih])
+    zc[ih] = np.where(use, fm, fbest[ih])
+    pt[ih] = np.where(use[:, None], Pm, Pk)
+    return zc, pt
+
+
+# ----------------------------------------------------------------------------- the CL object
+class ExactCL:
+    """Ball-centre CL heights on an exact part, queried like :class:`cam.dropcutter.MeshIndex`.
+
+    Parameters
+    ----------
+    part : ExactPart
+    cutter : Ball
+
+    Raises
+    ------
+    InvalidInput
+        A cutter that is not a ball, or a malformed part.
+
+    Attributes
+    ----------
+    index : MeshIndex
+        The mesh drop-cutter used to find contacts.
+    stats : dict
+        Counters over all queries so far: ``queries``, ``face``, ``edge``, ``mesh`` (contact
+        kinds) and ``guard`` (answers lifted to the mesh answer less the chord error).
+    """
+
+    def __init__(self, part: ExactPart, cutter: Cutter):
+        if not isinstance(part, ExactPart):
+            raise InvalidInput(f"exact CL needs an ExactPart, got {type(part).__name__}")
+        if not isinstance(cutter, Ball):
+            raise InvalidInput(f"exact CL heights are for ball cutters, got {cutter.spec()}")
+        self.part = part
+        self.cutter = cutter
+        self.index = MeshIndex(part.triangles, cutter)
+        self.R = self.index.R
+        self.bbox = self.index.bbox
+        self.zmin, self.zmax = self.index.zmin, self.index.zmax
+        self.n_triangles = self.index.n_triangles
+        self.delta = 2.0 * part.chord + 1e-6
+        # rows of the index's sorted triangle table -> the part's triangles
+        order = _match_rows(self.index.T[:, :9], part.triangles.reshape(-1, 9))
+        self._faceT = np.ascontiguousarray(part.face_index[order].astype(np.int64))
+        self._uvT = np.ascontiguousarray(part.uv[order])
+        self._edges = {}
+        self.stats = {"queries": 0, "face": 0, "edge": 0, "mesh": 0, "guard": 0}
+
+    def _edge(self, e):
+        es = self._edges.get(e)
+        if es is None:
+            curve = self.part.edges[e]
+            es = _edge_samples(curve, self.R) if curve is not None else False
+            self._edges[e] = es
+        return es
+
+    def drop(self, xy, *, floor: float = -np.inf) -> np.ndarray:
+        """Tip heights (N,) of the ball at ``xy`` ((N, 2) mm) on the exact part; ``floor`` off it."""
+        return self.contact(xy, floor=floor).z
+
+    def contact(self, xy, *, floor: float = -np.inf) -> Contact:
+        """Tip heights with the contact of each query (see :class:`Contact`)."""
+        from cam.dropcutter import _check_xy
+
+        xy = _check_xy(xy)
+        n = len(xy)
+        R = self.R
+        idx = self.index
+        if n == 0 or idx.n_triangles == 0:
+            z = np.full(n, float(floor))
+            return Contact(z, np.full(n, MESH), np.full(n, -1), np.full(n, np.nan), np.full(n, np.nan),
+                           np.full((n, 3), np.nan))
+        best, fo, zo, uvo, po = _candidates(idx.code, R, idx.rc, idx.a, idx.cot, idx.H, idx.T, idx.start,
+                                            idx.items, idx.box, idx.ox, idx.oy, idx.cell, idx.nx, idx.ny,
+                                            self._faceT, self._uvT, xy, self.delta, -np.inf)
+        hit = np.isfinite(best)
+        zc = np.full(n, -np.inf)
+        kind = np.full(n, MESH)
+        face = np.full(n, -1)
+        uu = np.full(n, np.nan)
+        vv = np.full(n, np.nan)
+        pt = np.full((n, 3), np.nan)
+        qi, slot = np.nonzero(fo >= 0)
+        fidx = fo[qi, slot]
+        edge_q, edge_f = [], []
+        for f in np.unique(fidx):
+            sel = np.flatnonzero(fidx == f)
+            s = self.part.surfaces[f]
+            q_i = qi[sel]
+            u0 = uvo[q_i, slot[sel], 0]
+            v0 = uvo[q_i, slot[sel], 1]
+            if s is None or not np.all(np.isfinite(u0) & np.isfinite(v0)):
+                continue
+            z_f, u_f, v_f, S_f = solve_face(s, xy[q_i], u0, v0, R)
+            ok = np.isfinite(z_f)
+            if ok.any() and len(self.part.trims[f]):
+                ok[ok] = _inside_trim(np.ascontiguousarray(u_f[ok]), np.ascontiguousarray(v_f[ok]),
+                                      self.part.trims[f])
+            better = ok & (z_f > zc[q_i])
+            # several slots of one query never share a face, so q_i[better] has no repeats
+            qb = q_i[better]
+            zc[qb] = z_f[better]
+            kind[qb] = FACE
+            face[qb] = f
+            uu[qb] = u_f[better]
+            vv[qb] = v_f[better]
+            pt[qb] = S_f[better]
+            edge_q.append(q_i[~ok])
+            edge_f.append(np.full(int((~ok).sum()), f))
+        if edge_q:
+            self._edge_pass(xy, np.concatenate(edge_q), np.concatenate(edge_f), zc, kind, face, uu, vv, pt)
+        mesh_c = best + R
+        low = hit & (zc < mesh_c - self.part.chord)
+        self.stats["guard"] += int((low & np.isfinite(zc)).sum())
+        zc = np.where(low, mesh_c, zc)
+        kind[low] = MESH
+        z = np.where(hit, zc - R, float(floor))
+        z = np.maximum(z, float(floor))
+        kind[~hit] = MESH
+        self.stats["queries"] += n
+        for nm, k in (("face", FACE), ("edge", EDGE)):
+            self.stats[nm] += int((kind == k).sum())
+        self.stats["mesh"] += int((kind == MESH).sum())
+        return Contact(z, kind, face, uu, vv, pt)
+
+    def _edge_pass(self, xy, q, f, zc, kind, face, uu, vv, pt):
+        R = self.R
+        pairs_q, pairs_e = [], []
+        for fi in np.unique(f):
+            qs = np.unique(q[f == fi])
+            for e in self.part.face_edges[fi]:
+                pairs_q.append(qs)
+                pairs_e.append(np.full(len(qs), e))
+        if not pairs_q:
+            return
+        pq = np.concatenate(pairs_q)
+        pe = np.concatenate(pairs_e)
+        # one (query, edge) pair once, even when both faces of the edge asked for it
+        key = np.unique(pe * (len(xy) + 1) + pq)
+        pe, pq = key // (len(xy) + 1), key % (len(xy) + 1)
+        for e in np.unique(pe):
+            es = self._edge(int(e))
+            if es is False:
+                continue
+            qs = pq[pe == e]
+            Q = xy[qs]
+            near = ((Q[:, 0] >= es.lo[0] - R) & (Q[:, 0] <= es.hi[0] + R) &
+                    (Q[:, 1] >= es.lo[1] - R) & (Q[:, 1] <= es.hi[1] + R))
+            qs, Q = qs[near], Q[near]
+            if len(qs) == 0:
+                continue
+            z_e, p_e = solve_edge(es, Q, R)
+            better = np.isfinite(z_e) & (z_e > zc[qs])
+            qb = qs[better]
+            zc[qb] = z_e[better]
+            kind[qb] = EDGE
+            face[qb] = -1
+            uu[qb] = np.nan
+            vv[qb] = np.nan
+            pt[qb] = p_e[better]
+
+
+def _match_rows(A, B):
+    """Permutation ``p`` with ``A == B[p]`` row for row (both (M, 9) copies of the same rows)."""
+    ka = np.lexsort(A.T[::-1])
+    kb = np.lexsort(B.T[::-1])
+    p = np.empty(len(A), dtype=np.int64)
+    p[ka] = kb
+    if not np.array_equal(A, B[p]):
+        raise InvalidInput("the mesh index does not hold the part's triangles")
+    return p
+
+
+def section_curvature(s: Surface, u, v, along):
+    """Curvature of a surface's section by the vertical planes normal to ``along``, and its slope.
+
+    The section curve runs across a raster pass whose direction is the horizontal unit vector
+    ``along`` (2,). Its curvature follows from the normal curvature in the section's tangent
+    direction by Meusnier's theorem.
+
+    Returns
+    -------
+    k : (K,) signed curvature (1/mm) seen from above: > 0 convex (bulging up), < 0 concave
+    slope : (K,) dz/dt of the CL surface across the pass (t along ``along`` turned +90 degrees)
+    regular : (K,) bool, the section is well defined (non-vertical normal, regular surface)
+    """
+    S, Su, Sv, Suu, Suv, Svv = s.derivatives(u, v)
+    n = np.cross(Su, Sv)
+    ln = np.linalg.norm(n, axis=1)
+    N = n / np.where(ln > 0, ln, 1.0)[:, None]
+    N = N * np.where(N[:, 2] < 0, -1.0, 1.0)[:, None]   # up-facing: towards the ball
+    w = np.array([along[0], along[1], 0.0])
+    across = np.array([-along[1], along[0], 0.0])
+    T = np.cross(w[None, :], N)
+    lt = np.linalg.norm(T, axis=1)
+    T = T / np.where(lt > 0, lt, 1.0)[:, None]
+    E = np.einsum("kd,kd->k", Su, Su)
+    F = np.einsum("kd,kd->k", Su, Sv)
+    G = np.einsum("kd,kd->k", Sv, Sv)
+    tu = np.einsum("kd,kd->k", T, Su)
+    tv = np.einsum("kd,kd->k", T, Sv)
+    den = E * G - F * F
+    reg = (ln > 1e-300) & (lt > 1e-12) & (np.abs(den) > 1e-300) & (N[:, 2] > 1e-9)
+    den = np.where(reg, den, 1.0)
+    a = (G * tu - F * tv) / den
+    b = (-F * tu + E * tv) / den
+    L = np.einsum("kd,kd->k", Suu, N)
+    M = np.einsum("kd,kd->k", Suv, N)
+    Nn = np.einsum("kd,kd->k", Svv, N)
+    kn = L * a * a + 2 * M * a * b + Nn * b * b       # bending towards the ball: concave
+    pn = np.cross(w[None, :], T)                       # the section's in-plane normal
+    cos = np.abs(np.einsum("kd,kd->k", pn, N))
+    reg &= cos > 1e-9
+    k = -kn / np.where(reg, cos, 1.0)
+    slope = -np.einsum("kd,d->k", N, across) / np.where(reg, N[:, 2], 1.0)
+    return np.where(reg, k, 0.0), np.where(reg, slope, 0.0), reg
