@@ -23,8 +23,8 @@ from numba import njit, prange
 
 from cam import tolerances
 from cam.cutters import Cutter
-from cam.dropcutter import (_XMAX, _XMIN, _YMAX, _YMIN, _ZMAX, PARALLEL_MIN, MeshIndex, _drop_one,
-                            _touches)
+from cam.dropcutter import (_X0, _X1, _X2, _XMAX, _XMIN, _Y0, _Y1, _Y2, _YMAX, _YMIN, _ZMAX,
+                            PARALLEL_MIN, MeshIndex, _cell_of, _height, _touches, _triangle)
 from cam.errors import InvalidInput
 
 __all__ = ["waterline"]
@@ -54,76 +54,259 @@ def _crossings(T, *args):
     return kernel(T, *args)
 
 
+@njit(cache=True, inline="always")
+def _clip(t0, t1, c0, c1, lo, hi):
+    """Narrow [t0, t1] to the t where lo <= c0 + c1 t <= hi."""
+    if abs(c1) < 1e-300:
+        if c0 < lo or c0 > hi:
+            return 1.0, 0.0
+        return t0, t1
+    ta = (lo - c0) / c1
+    tb = (hi - c0) / c1
+    if ta > tb:
+        ta, tb = tb, ta
+    return max(t0, ta), min(t1, tb)
+
+
+@njit(cache=True)
+def _reach_end(T, j, R, ax, ay, vx, vy):
+    """Largest t with A + t V within R (in XY) of triangle j; -inf when the line misses.
+
+    The set is the line through the Minkowski sum of the triangle and a disc: the union of
+    the vertex discs, the edge strips and the triangle itself, each convex, so its end is the
+    largest of theirs.
+    """
+    best = -np.inf
+    vv = vx * vx + vy * vy
+    R2 = R * R
+    for v in range(3):
+        px = T[j, 3 * v]
+        py = T[j, 3 * v + 1]
+        qx = T[j, 3 * ((v + 1) % 3)]
+        qy = T[j, 3 * ((v + 1) % 3) + 1]
+        wx = ax - px
+        wy = ay - py
+        b = vx * wx + vy * wy
+        disc = b * b - vv * (wx * wx + wy * wy - R2)
+        if disc >= 0.0:
+            t = (-b + math.sqrt(disc)) / vv
+            if t > best:
+                best = t
+        ex = qx - px
+        ey = qy - py
+        L = math.sqrt(ex * ex + ey * ey)
+        if L <= 1e-12:
+            continue
+        ex /= L
+        ey /= L
+        # the strip beside the edge
+        t0, t1 = _clip(-np.inf, np.inf, wx * ex + wy * ey, vx * ex + vy * ey, 0.0, L)
+        t0, t1 = _clip(t0, t1, wx * ey - wy * ex, vx * ey - vy * ex, -R, R)
+        if t0 <= t1 and t1 > best:
+            best = t1
+    # the triangle itself, unless it is a sliver (a wall seen from above), which the
+    # strips already cover; its orientation is the sign of its area
+    ux = T[j, _X1] - T[j, _X0]
+    uy = T[j, _Y1] - T[j, _Y0]
+    wx = T[j, _X2] - T[j, _X0]
+    wy = T[j, _Y2] - T[j, _Y0]
+    area2 = ux * wy - uy * wx
+    if abs(area2) <= 1e-12 * (ux * ux + uy * uy + wx * wx + wy * wy):
+        return best
+    sgn = 1.0 if area2 > 0.0 else -1.0
+    t0 = -np.inf
+    t1 = np.inf
+    for v in range(3):
+        px = T[j, 3 * v]
+        py = T[j, 3 * v + 1]
+        ex = T[j, 3 * ((v + 1) % 3)] - px
+        ey = T[j, 3 * ((v + 1) % 3) + 1] - py
+        c0 = sgn * (ex * (ay - py) - ey * (ax - px))
+        c1 = sgn * (ex * vy - ey * vx)
+        t0, t1 = _clip(t0, t1, c0, c1, 0.0, np.inf)
+    if t0 <= t1 and t1 > best:
+        best = t1
+    return best
+
+
+@njit(cache=True, inline="always")
+def _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, t):
+    # (1 - t) a + t b is exact at both ends: the nodes' own contact tests see the same points
+    return _triangle(code, R, rc, a, cot, H, T, j, (1.0 - t) * xa + t * xb,
+                     (1.0 - t) * ya + t * yb)
+
+
+@njit(cache=True)
+def _right_end(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, lo, z, tol):
+    """Where triangle j stops touching along a -> b, starting from ``lo`` where it touches.
+
+    The tip height of the cutter resting on one triangle is concave along the fibre (the
+    maximum over the triangle of a jointly concave function), so its contact set is one
+    interval: its end is either where the cutter's reach leaves the triangle (the height
+    jumps to -inf) or the single root of ``height - z`` beyond ``lo``. Returns
+    (t_in, t_out): a touching and a free parameter at most ``tol`` apart, or (-1, -1) when
+    the far end ``t = 1`` touches too.
+    """
+    b = max(lo, _reach_end(T, j, R, xa, ya, xb - xa, yb - ya))
+    sa = lo
+    sb = 1.0
+    fb = _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, 1.0) - z
+    if b < 1.0:
+        bi = max(lo, b - 0.25 * tol)
+        fi = _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, bi) - z
+        if fi >= 0.0:
+            bo = min(1.0, b + 0.25 * tol)
+            fo = _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, bo) - z
+            if fo < 0.0:
+                return bi, bo
+            sa = bo
+        else:
+            sb = bi
+            fb = fi
+    if fb >= 0.0:
+        return -1.0, -1.0
+    fa = _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, sa) - z
+    # Illinois regula falsi, bisection while the free end has no finite height
+    side = 0
+    for _ in range(200):
+        if sb - sa <= tol or -fb < 1e-12:
+            break
+        if math.isfinite(fb):
+            s = sb - fb * (sb - sa) / (fb - fa)
+            if not (sa < s < sb):
+                s = 0.5 * (sa + sb)
+        else:
+            s = 0.5 * (sa + sb)
+        f = _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, s) - z
+        if f >= 0.0:
+            sa, fa = s, f
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            sb, fb = s, f
+            if side == -1:
+                fa *= 0.5
+            side = -1
+    return sa, sb
+
+
+@njit(cache=True)
+def _gather(code, R, rc, a, cot, box, items, start, c, xlo, xhi, ylo, yhi, z, out, n):
+    """Append to ``out`` the triangles of cell c that may reach height z over the box."""
+    if c < 0:
+        return n
+    n0 = n
+    for k in range(start[c], start[c + 1]):
+        if box[k, 0] < z:
+            break  # highest first
+        if xhi < box[k, 1] or xlo > box[k, 2] or yhi < box[k, 3] or ylo > box[k, 4]:
+            continue
+        if code != 0:
+            # the profile at the segment's distance from the triangle's box bounds its height
+            gx = max(box[k, 1] + R - xhi, 0.0, xlo - (box[k, 2] - R))
+            gy = max(box[k, 3] + R - yhi, 0.0, ylo - (box[k, 4] - R))
+            d = math.sqrt(gx * gx + gy * gy)
+            if d > R or box[k, 0] - _height(code, R, rc, a, cot, d) < z:
+                continue
+        j = items[k]
+        dup = False
+        for q in range(n0):
+            if out[q] == j:
+                dup = True
+                break
+        if not dup:
+            out[n] = j
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _crossing(code, R, rc, a, cot, H, T, cand, nc, xa, ya, xb, yb, z, tol):
+    """Free parameter of the first contact change along a (touching) -> b (free), or -1.
+
+    Walks the chain of overlapping per-triangle contact intervals from a: at the current
+    point every candidate that touches is followed to its interval's end (skipped when it
+    no longer touches at the furthest end found so far), and the walk stops at the first
+    point no candidate touches.
+    """
+    done = np.zeros(nc, dtype=np.bool_)
+    t = 0.0
+    for rnd in range(nc + 1):
+        far = -1.0  # the furthest free end found from t
+        for q in range(nc):
+            if done[q]:
+                continue
+            j = cand[q]
+            if _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, t) < z:
+                continue
+            done[q] = True
+            lo = t
+            if far > t:
+                # touching at t but not at far: by concavity its interval ends before far
+                if _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, far) < z:
+                    continue
+                lo = far
+            si, so = _right_end(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, lo, z, tol)
+            if si < 0.0:
+                return -1.0
+            far = so
+        if far < 0.0:
+            return t if rnd > 0 else -1.0
+        t = far
+    return -1.0
+
+
 def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
-               gx0, gy0, step, B, ei, ej, edir, z, iters):
+                      gx0, gy0, step, B, ei, ej, edir, z, iters):
     """Exact crossing point along each grid edge whose two nodes disagree."""
     n = ei.shape[0]
     P = np.empty((n, 2))
+    tol = 1e-10 / step
     for k in prange(n):
         i = ei[k]
         j = ej[k]
-        x0 = gx0 + i * step
-        y0 = gy0 + j * step
-        dx = step if edir[k] == 0 else 0.0
-        dy = 0.0 if edir[k] == 0 else step
-        in0 = B[i, j]
-        # f(s) = drop - z along the edge; the region is f >= 0. Where f is smooth the
-        # Illinois variant of regula falsi on the drop height converges in a few probes;
-        # where it jumps (a rim passing over a wall's top edge, a silhouette with drop =
-        # -inf) it is left to bisection of the cheaper contact test.
-        if in0:
-            st, sf = 0.0, 1.0
+        xa = gx0 + i * step
+        ya = gy0 + j * step
+        if edir[k] == 0:
+            xb = gx0 + (i + 1) * step
+            yb = ya
         else:
-            st, sf = 1.0, 0.0
-        ft = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
-                       x0 + st * dx, y0 + st * dy, -np.inf) - z
-        ff = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
-                       x0 + sf * dx, y0 + sf * dy, -np.inf) - z
-        done = False
-        if math.isfinite(ft) and math.isfinite(ff):
-            side = 0
-            width = abs(st - sf)
-            slow = 0
-            for _ in range(8):
-                sn = sf - ff * (st - sf) / (ft - ff)
-                if not (min(sf, st) < sn < max(sf, st)):
-                    sn = 0.5 * (sf + st)
-                fn = _drop_one(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
-                               x0 + sn * dx, y0 + sn * dy, -np.inf) - z
-                if fn >= 0.0:
-                    st, ft = sn, fn
-                    if side == 1:
-                        ff *= 0.5
-                    side = 1
-                else:
-                    sf, ff = sn, fn
-                    if side == -1:
-                        ft *= 0.5
-                    side = -1
-                w = abs(st - sf)
-                if w * step < 1e-10 or -ff < 1e-12:
-                    done = True
-                    break
-                # a jump makes the secant crawl: hand over to bisection early
-                if w > 0.5 * width:
-                    slow += 1
-                    if slow == 2:
-                        break
-                width = w
-        if not done:
+            xb = xa
+            yb = gy0 + (j + 1) * step
+        if not B[i, j]:  # walk from the touching node to the free one
+            xa, xb = xb, xa
+            ya, yb = yb, ya
+        c0 = _cell_of(xa, ya, ox, oy, cs, nx, ny)
+        c1 = _cell_of(xb, yb, ox, oy, cs, nx, ny)
+        m = 0
+        if c0 >= 0:
+            m += start[c0 + 1] - start[c0]
+        if c1 >= 0 and c1 != c0:
+            m += start[c1 + 1] - start[c1]
+        cand = np.empty(m, dtype=np.int64)
+        xlo, xhi = min(xa, xb), max(xa, xb)
+        ylo, yhi = min(ya, yb), max(ya, yb)
+        nc = _gather(code, R, rc, a, cot, box, items, start, c0, xlo, xhi, ylo, yhi, z, cand, 0)
+        if c1 != c0:
+            nc = _gather(code, R, rc, a, cot, box, items, start, c1, xlo, xhi, ylo, yhi, z,
+                         cand, nc)
+        t = _crossing(code, R, rc, a, cot, H, T, cand, nc, xa, ya, xb, yb, z, tol)
+        if t < 0.0:
+            # a broken precondition (rounding at a touching node): bisect the contact test
+            st, sf = 0.0, 1.0
             for _ in range(iters):
-                if abs(st - sf) * step < 1e-10:
+                if sf - st <= tol:
                     break
-                mid = 0.5 * (sf + st)
+                mid = 0.5 * (st + sf)
                 if _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
-                            x0 + mid * dx, y0 + mid * dy, z):
+                            (1.0 - mid) * xa + mid * xb, (1.0 - mid) * ya + mid * yb, z):
                     st = mid
                 else:
                     sf = mid
-        # the free end of the bracket: a tip position that does not cut
-        f = sf
-        P[k, 0] = x0 + f * dx
-        P[k, 1] = y0 + f * dy
+            t = sf
+        P[k, 0] = (1.0 - t) * xa + t * xb
+        P[k, 1] = (1.0 - t) * ya + t * yb
     return P
 
 
