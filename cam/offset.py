@@ -199,7 +199,16 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     gen = np.concatenate([r[3] + first[k] for k, r in enumerate(raw) if len(r[0])])
     segs = Segments.from_bulges(p0, p1, bu)
     eps = max(1e-10 * scale, 1e-12)
-    ii, jj, hits = all_intersections(segs, eps=eps)
+    ad = abs(dist)
+    # slices inside a near-tangent loop miss |d| by very little, so line/arc geometry (exact to
+    # rounding) is classified at the point tolerance, not at the looser spline tolerance
+    ctol = min(tol, max(1e-9 * scale, 1e-12))
+    bsegs, bowner = segments_of(list(base))
+    bclosed = np.array([b.closed for b in base])
+    # a crossing clearly closer than |d| to the base lies inside a removed loop: it can only split
+    # slices that are dropped anyway, so it is left out (most crossings of dense input are such)
+    ii, jj, hits = all_intersections(segs, eps=eps, base=(bsegs, bowner, bclosed), gen=gen, k=2,
+                                     stop=ad - max(1e3 * ctol, 1e3 * eps))
 
     # split points per raw segment, sorted along it; both sides of a crossing share its point
     n = len(segs)
@@ -228,18 +237,12 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     # validity: the distance of each slice to the base must be |d|. Between two consecutive
     # crossings the distance cannot pass |d| (the raw offset contains every point at |d|), so the
     # slice's midpoint decides
-    ad = abs(dist)
     probes = segs.point_at(owner, 0.5 * (fa + fb))
-    # slices inside a near-tangent loop miss |d| by very little, so line/arc geometry (exact to
-    # rounding) is classified at the point tolerance, not at the looser spline tolerance
-    ctol = min(tol, max(1e-9 * scale, 1e-12))
     # most invalid slices sit in local loops: the base segments next to their generator already
     # come closer than |d|; only the others need the global grid query
     from cam.seg2d import local_distance
 
-    bsegs, bowner = segments_of(list(base))
-    near = local_distance(probes, bsegs, bowner, gen[owner], np.array([b.closed for b in base]), k=6,
-                          stop=ad - ctol)
+    near = local_distance(probes, bsegs, bowner, gen[owner], bclosed, k=6, stop=ad - ctol)
     dmin = near.copy()
     rest = np.nonzero(near >= ad - ctol)[0]
     if len(rest):

@@ -136,10 +136,14 @@ def segments_of(contours) -> tuple[Segments, np.ndarray]:
 def _frac_on_arc(px, py, cx, cy, a0, sw, eps_ang):
     """Fraction of the sweep at which the direction to (px, py) lies, or -1 when off the arc."""
     ang = math.atan2(py - cy, px - cx)
-    if sw >= 0:
-        delta = (ang - a0) % TWO_PI
+    delta = ang - a0 if sw >= 0 else a0 - ang
+    # ``delta % TWO_PI`` without the costly float modulo in the usual range (same result)
+    if 0.0 < delta < TWO_PI:
+        pass
+    elif -TWO_PI < delta < 0.0:
+        delta += TWO_PI
     else:
-        delta = (a0 - ang) % TWO_PI
+        delta = delta % TWO_PI
     asw = abs(sw)
     if delta > asw + eps_ang:
         if delta > TWO_PI - eps_ang:
@@ -394,7 +398,22 @@ def _line_line(ax0, ay0, ax1, ay1, bx0, by0, bx1, by1, eps, out):
 
 
 @njit(cache=True)
-def _line_arc(lx0, ly0, lx1, ly1, cx, cy, r, a0, sw, eps, out, swap):
+def _off_arc(px, py, x0, y0, x1, y1, sw, margin):
+    """Whether a point of an arc's circle is surely off the arc (no trigonometry): an arc of at
+    most half a turn lies on one side of its chord, so a point more than ``margin`` beyond the
+    chord on the other side is not on it, nor within ``margin`` of its end points."""
+    if abs(sw) > math.pi:
+        return False
+    dx = x1 - x0
+    dy = y1 - y0
+    cross = dx * (py - y0) - dy * (px - x0)
+    if sw < 0:
+        cross = -cross
+    return cross > margin * math.hypot(dx, dy)
+
+
+@njit(cache=True)
+def _line_arc(lx0, ly0, lx1, ly1, cx, cy, r, a0, sw, ax0, ay0, ax1, ay1, eps, out, swap):
     dx = lx1 - lx0
     dy = ly1 - ly0
     ll = math.hypot(dx, dy)
@@ -423,6 +442,8 @@ def _line_arc(lx0, ly0, lx1, ly1, cx, cy, r, a0, sw, eps, out, swap):
             continue
         px = lx0 + tt * ux
         py = ly0 + tt * uy
+        if _off_arc(px, py, ax0, ay0, ax1, ay1, sw, 2.0 * eps):
+            continue
         fa = _frac_on_arc(px, py, cx, cy, a0, sw, eps_ang)
         if fa < 0.0:
             continue
@@ -478,6 +499,9 @@ def _arc_arc(c1x, c1y, r1, a01, sw1, x01, y01, x11, y11,
         sgn = 1.0 if k == 0 else -1.0
         px = mx - sgn * h * dy / dd
         py = my + sgn * h * dx / dd
+        if (_off_arc(px, py, x01, y01, x11, y11, sw1, 2.0 * eps)
+                or _off_arc(px, py, x02, y02, x12, y12, sw2, 2.0 * eps)):
+            continue
         f1 = _frac_on_arc(px, py, c1x, c1y, a01, sw1, eps / r1)
         if f1 < 0.0:
             continue
@@ -498,9 +522,11 @@ def _pair_intersections(i, j, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, out):
         return _arc_arc(cx[i], cy[i], r[i], a0[i], sw[i], x0[i], y0[i], x1[i], y1[i],
                         cx[j], cy[j], r[j], a0[j], sw[j], x0[j], y0[j], x1[j], y1[j], eps, out)
     if arc[i]:
-        return _line_arc(x0[j], y0[j], x1[j], y1[j], cx[i], cy[i], r[i], a0[i], sw[i], eps, out, True)
+        return _line_arc(x0[j], y0[j], x1[j], y1[j], cx[i], cy[i], r[i], a0[i], sw[i], x0[i], y0[i], x1[i],
+                         y1[i], eps, out, True)
     if arc[j]:
-        return _line_arc(x0[i], y0[i], x1[i], y1[i], cx[j], cy[j], r[j], a0[j], sw[j], eps, out, False)
+        return _line_arc(x0[i], y0[i], x1[i], y1[i], cx[j], cy[j], r[j], a0[j], sw[j], x0[j], y0[j], x1[j],
+                         y1[j], eps, out, False)
     return _line_line(x0[i], y0[i], x1[i], y1[i], x0[j], y0[j], x1[j], y1[j], eps, out)
 
 
@@ -699,8 +725,61 @@ def concave_cuts(concave, n, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, fs, fe
 
 
 @njit(cache=True)
+def _near_base(px, py, g, k, stop, bfirst, bcount, bclosed, bowner, bx0, by0, bx1, by1, barc, bcx, bcy,
+               br, ba0, bsw):
+    """Whether a base segment within ``k`` of segment ``g`` along its contour is closer than ``stop``."""
+    c = bowner[g]
+    f = bfirst[c]
+    n = bcount[c]
+    for t in range(1, 2 * k + 2):
+        # 1, -1, 2, -2 ... and the generator itself last: a crossing on the generator's own offset
+        # is at |d| from it unless that offset collapsed
+        off = ((t + 1) // 2 if t % 2 else -(t // 2)) if t <= 2 * k else 0
+        j = g - f + off
+        if bclosed[c]:
+            j = j % n
+        elif j < 0 or j >= n:
+            continue
+        i = f + j
+        if _seg_dist_bound(px, py, bx0[i], by0[i], bx1[i], by1[i], barc[i], bcx[i], bcy[i], br[i],
+                           bsw[i]) < stop:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _seg_dist_bound(px, py, x0, y0, x1, y1, arc, cx, cy, r, sw):
+    """Distance from a point to a segment without trigonometry: exact for lines and for arcs of
+    at most half a turn (to rounding), else the distance to the nearer end point (an upper bound)."""
+    if not arc:
+        return _point_seg_dist(px, py, x0, y0, x1, y1, False, 0.0, 0.0, 0.0, 0.0, 0.0)
+    d0 = math.hypot(px - x0, py - y0)
+    d1 = math.hypot(px - x1, py - y1)
+    best = d0 if d0 < d1 else d1
+    if abs(sw) <= math.pi:
+        # inside the wedge from the centre through the arc: the distance to the circle
+        ux = px - cx
+        uy = py - cy
+        s0 = (x0 - cx) * uy - (y0 - cy) * ux
+        s1 = ux * (y1 - cy) - uy * (x1 - cx)
+        if sw < 0:
+            s0 = -s0
+            s1 = -s1
+        if s0 >= 0.0 and s1 >= 0.0:
+            dc = abs(math.hypot(ux, uy) - r)
+            if dc < best:
+                best = dc
+    return best
+
+
+@njit(cache=True)
 def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items,
-                       gx0, gy0, h, nx, ny, eps):
+                       gx0, gy0, h, nx, ny, eps, gen, k, stop, bfirst, bcount, bclosed, bowner,
+                       bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw):
+    """All crossings (see :func:`all_intersections`). With a non-empty ``gen`` (generator base
+    segment of every segment), a crossing is dropped when a base segment within ``k`` of either
+    generator is closer to it than ``stop``."""
+    filt = len(gen) > 0
     cap = 1024
     res_i = np.empty(cap, dtype=np.int64)
     res_j = np.empty(cap, dtype=np.int64)
@@ -733,7 +812,12 @@ def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items
                     continue
                 a, b = (i, j) if i < j else (j, i)
                 m = _pair_intersections(a, b, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, tmp)
-                for k in range(m):
+                for q in range(m):
+                    if filt and (_near_base(tmp[q, 2], tmp[q, 3], gen[a], k, stop, bfirst, bcount, bclosed,
+                                            bowner, bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw)
+                                 or _near_base(tmp[q, 2], tmp[q, 3], gen[b], k, stop, bfirst, bcount, bclosed,
+                                               bowner, bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw)):
+                        continue
                     if n >= cap:
                         cap *= 2
                         ri = np.empty(cap, dtype=np.int64)
@@ -745,16 +829,22 @@ def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items
                         res_i, res_j, res = ri, rj, rr
                     res_i[n] = a
                     res_j[n] = b
-                    res[n, 0] = tmp[k, 0]
-                    res[n, 1] = tmp[k, 1]
-                    res[n, 2] = tmp[k, 2]
-                    res[n, 3] = tmp[k, 3]
+                    res[n, 0] = tmp[q, 0]
+                    res[n, 1] = tmp[q, 1]
+                    res[n, 2] = tmp[q, 2]
+                    res[n, 3] = tmp[q, 3]
                     n += 1
     return res_i[:n], res_j[:n], res[:n]
 
 
-def all_intersections(segs: Segments, *, eps: float):
+def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int = 2, stop: float = 0.0):
     """Every crossing or touching point between two segments of the table.
+
+    With ``base = (base_segments, base_owner, base_closed)`` (the base curves of an offset: their
+    segment table, the contour index of each base segment and whether each contour is closed) and
+    ``gen`` (S,) (the base segment each segment offsets), crossings closer than ``stop`` (mm) to one
+    of the ``k`` base segments on either side of either generator are left out: they lie inside
+    the part of an offset that the trimming removes, so they cannot end a kept slice.
 
     Returns
     -------
@@ -769,7 +859,20 @@ def all_intersections(segs: Segments, *, eps: float):
     bb = segs.bboxes()
     gx0, gy0, h, nx, ny = _grid_params(bb, 0.0)
     counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
-    return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps))
+    if base is None:
+        zi = np.zeros(0, dtype=np.int64)
+        zf = np.zeros(0)
+        return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps),
+                                  zi, 0, 0.0, zi, zi, np.zeros(0, dtype=np.bool_), zi,
+                                  zf, zf, zf, zf, np.zeros(0, dtype=np.bool_), zf, zf, zf, zf, zf)
+    bsegs, bowner, bclosed = base
+    bowner = np.ascontiguousarray(bowner, dtype=np.int64)
+    nc = len(bclosed)
+    bcount = np.bincount(bowner, minlength=nc).astype(np.int64)
+    bfirst = np.concatenate([[0], np.cumsum(bcount)[:-1]]).astype(np.int64)
+    return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps),
+                              np.ascontiguousarray(gen, dtype=np.int64), int(k), float(stop), bfirst, bcount,
+                              np.ascontiguousarray(bclosed, dtype=np.bool_), bowner, *bsegs.columns())
 
 
 def self_intersections(contour: Contour, *, eps: float = 1e-9) -> np.ndarray:
