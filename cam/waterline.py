@@ -24,7 +24,8 @@ from numba import njit, prange
 from cam import tolerances
 from cam.cutters import Cutter
 from cam.dropcutter import (_X0, _X1, _X2, _XMAX, _XMIN, _Y0, _Y1, _Y2, _YMAX, _YMIN, _ZMAX,
-                            PARALLEL_MIN, MeshIndex, _cell_of, _height, _touches, _triangle)
+                            PARALLEL_MIN, MeshIndex, _bound, _cell_of, _height, _touches,
+                            _triangle)
 from cam.errors import InvalidInput
 
 __all__ = ["waterline"]
@@ -193,7 +194,7 @@ def _right_end(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, lo, z, tol):
 
 @njit(cache=True)
 def _gather(code, R, rc, a, cot, box, items, start, c, xlo, xhi, ylo, yhi, z, out, n):
-    """Append to ``out`` the triangles of cell c that may reach height z over the box."""
+    """Append to ``out`` the entries of cell c whose triangle may reach height z over the box."""
     if c < 0:
         return n
     n0 = n
@@ -212,49 +213,49 @@ def _gather(code, R, rc, a, cot, box, items, start, c, xlo, xhi, ylo, yhi, z, ou
         j = items[k]
         dup = False
         for q in range(n0):
-            if out[q] == j:
+            if items[out[q]] == j:
                 dup = True
                 break
         if not dup:
-            out[n] = j
+            out[n] = k
             n += 1
     return n
 
 
 @njit(cache=True)
-def _crossing(code, R, rc, a, cot, H, T, cand, nc, xa, ya, xb, yb, z, tol):
+def _crossing(code, R, rc, a, cot, H, T, items, box, cand, nc, xa, ya, xb, yb, z, tol):
     """Free parameter of the first contact change along a (touching) -> b (free), or -1.
 
-    Walks the chain of overlapping per-triangle contact intervals from a: at the current
-    point every candidate that touches is followed to its interval's end (skipped when it
-    no longer touches at the furthest end found so far), and the walk stops at the first
-    point no candidate touches.
+    Walks the chain of overlapping per-triangle contact intervals from a: whenever a
+    candidate touches at the current point it is followed to the end of its interval (one
+    triangle's contact set along a line is one interval), and the walk stops at the first
+    point no candidate touches. A candidate found free at a point is looked at again only
+    once the walk has moved on; one that touched is never looked at again.
     """
-    done = np.zeros(nc, dtype=np.bool_)
+    seen = np.full(nc, -1.0)  # where each candidate was last found free; 2 once followed
     t = 0.0
-    for rnd in range(nc + 1):
-        far = -1.0  # the furthest free end found from t
+    started = False
+    moved = True
+    while moved:
+        moved = False
         for q in range(nc):
-            if done[q]:
+            if seen[q] == t or seen[q] > 1.5:
                 continue
-            j = cand[q]
-            if _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, t) < z:
+            k = cand[q]
+            x = (1.0 - t) * xa + t * xb
+            y = (1.0 - t) * ya + t * yb
+            if (_bound(code, R, rc, a, cot, box, k, x, y) < z
+                    or _triangle(code, R, rc, a, cot, H, T, items[k], x, y) < z):
+                seen[q] = t
                 continue
-            done[q] = True
-            lo = t
-            if far > t:
-                # touching at t but not at far: by concavity its interval ends before far
-                if _tri_at(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, far) < z:
-                    continue
-                lo = far
-            si, so = _right_end(code, R, rc, a, cot, H, T, j, xa, ya, xb, yb, lo, z, tol)
+            seen[q] = 2.0
+            si, so = _right_end(code, R, rc, a, cot, H, T, items[k], xa, ya, xb, yb, t, z, tol)
             if si < 0.0:
                 return -1.0
-            far = so
-        if far < 0.0:
-            return t if rnd > 0 else -1.0
-        t = far
-    return -1.0
+            t = so
+            started = True
+            moved = True
+    return t if started else -1.0
 
 
 def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
@@ -291,7 +292,7 @@ def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, 
         if c1 != c0:
             nc = _gather(code, R, rc, a, cot, box, items, start, c1, xlo, xhi, ylo, yhi, z,
                          cand, nc)
-        t = _crossing(code, R, rc, a, cot, H, T, cand, nc, xa, ya, xb, yb, z, tol)
+        t = _crossing(code, R, rc, a, cot, H, T, items, box, cand, nc, xa, ya, xb, yb, z, tol)
         if t < 0.0:
             # a broken precondition (rounding at a touching node): bisect the contact test
             st, sf = 0.0, 1.0
