@@ -207,14 +207,21 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     bclosed = np.array([b.closed for b in base])
     # a crossing clearly closer than |d| to the base lies inside a removed loop: it can only split
     # slices that are dropped anyway, so it is left out (most crossings of dense input are such)
+    # likewise a raw segment that lies entirely that close (e.g. the collapsed offset of an arc
+    # smaller than |d|) takes no part in the search and yields no slice
+    stop = ad - max(1e3 * ctol, 1e3 * eps)
+    from cam.seg2d import dead_segments
+
+    alive = ~dead_segments(segs, gen, (bsegs, bowner, bclosed), stop=stop, k=2)
     ii, jj, hits = all_intersections(segs, eps=eps, base=(bsegs, bowner, bclosed), gen=gen, k=2,
-                                     stop=ad - max(1e3 * ctol, 1e3 * eps))
+                                     stop=stop, alive=alive)
 
     # split points per raw segment, sorted along it; both sides of a crossing share its point
     n = len(segs)
-    own = np.concatenate([np.arange(n), np.arange(n), ii, jj])
-    frc = np.concatenate([np.zeros(n), np.ones(n), hits[:, 0], hits[:, 1]])
-    pxy = np.vstack([p0, p1, hits[:, 2:4], hits[:, 2:4]])
+    live = np.nonzero(alive)[0]
+    own = np.concatenate([live, live, ii, jj])
+    frc = np.concatenate([np.zeros(len(live)), np.ones(len(live)), hits[:, 0], hits[:, 1]])
+    pxy = np.vstack([p0[live], p1[live], hits[:, 2:4], hits[:, 2:4]])
     order = split_order(own, frc, n)  # np.lexsort((frc, own)), compiled
     own, frc, pxy = own[order], frc[order], pxy[order]
     # merge split points that coincide (within eps) with their predecessor on the same segment;

@@ -262,6 +262,9 @@ def _min_dist_grid(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb,
                     by = max(bb[i, 1] - py, 0.0, py - bb[i, 3])
                     if bx * bx + by * by >= best * best:
                         continue
+                    # an arc is no closer than its circle: skip the angle test when that is too far
+                    if arc[i] and abs(math.hypot(px - cx[i], py - cy[i]) - r[i]) >= best:
+                        continue
                     d = _point_seg_dist(px, py, x0[i], y0[i], x1[i], y1[i], arc[i], cx[i], cy[i],
                                         r[i], a0[i], sw[i])
                     if d < best:
@@ -773,6 +776,54 @@ def _seg_dist_bound(px, py, x0, y0, x1, y1, arc, cx, cy, r, sw):
 
 
 @njit(cache=True)
+def _dead_segments(x0, y0, x1, y1, arc, r, sw, gen, k, stop, bfirst, bcount, bclosed, bowner,
+                   bx0, by0, bx1, by1, barc, bmx, bmy):
+    """Segments (S,) bool that lie entirely closer than ``stop`` to one of the ``k`` base segments
+    on either side of their generator: both ends (arcs: their chord, widened by the sagitta) fall
+    in one convex set within ``stop`` of the base, a base line or a disc about a base arc's start,
+    middle (``bmx``, ``bmy``) or end point."""
+    n = len(x0)
+    dead = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        sag = 0.0
+        if arc[i]:
+            if abs(sw[i]) > math.pi:
+                continue
+            sag = r[i] * (1.0 - math.cos(0.5 * sw[i]))
+        lim = stop - sag
+        if lim <= 0.0:
+            continue
+        g = gen[i]
+        c = bowner[g]
+        f = bfirst[c]
+        m = bcount[c]
+        for t in range(2 * k + 1):
+            off = (t + 1) // 2 if t % 2 else -(t // 2)
+            j = g - f + off
+            if bclosed[c]:
+                j = j % m
+            elif j < 0 or j >= m:
+                continue
+            b = f + j
+            if not barc[b]:
+                d0 = _point_seg_dist(x0[i], y0[i], bx0[b], by0[b], bx1[b], by1[b], False, 0.0, 0.0, 0.0, 0.0, 0.0)
+                d1 = _point_seg_dist(x1[i], y1[i], bx0[b], by0[b], bx1[b], by1[b], False, 0.0, 0.0, 0.0, 0.0, 0.0)
+                if d0 < lim and d1 < lim:
+                    dead[i] = True
+                    break
+                continue
+            for q in range(3):
+                qx = bx0[b] if q == 0 else (bmx[b] if q == 1 else bx1[b])
+                qy = by0[b] if q == 0 else (bmy[b] if q == 1 else by1[b])
+                if math.hypot(x0[i] - qx, y0[i] - qy) < lim and math.hypot(x1[i] - qx, y1[i] - qy) < lim:
+                    dead[i] = True
+                    break
+            if dead[i]:
+                break
+    return dead
+
+
+@njit(cache=True)
 def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items,
                        gx0, gy0, h, nx, ny, eps, gen, k, stop, bfirst, bcount, bclosed, bowner,
                        bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw):
@@ -837,7 +888,30 @@ def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items
     return res_i[:n], res_j[:n], res[:n]
 
 
-def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int = 2, stop: float = 0.0):
+def dead_segments(segs: Segments, gen: np.ndarray, base, *, stop: float, k: int = 2) -> np.ndarray:
+    """Segments (S,) bool proved to lie entirely closer than ``stop`` (mm) to the base curves.
+
+    ``base = (base_segments, base_owner, base_closed)`` and ``gen`` as in :func:`all_intersections`;
+    only the ``k`` base segments on either side of each generator are tried (a cheap, partial
+    test: False means "not proved").
+    """
+    bsegs, bowner, bclosed = base
+    bowner = np.ascontiguousarray(bowner, dtype=np.int64)
+    if len(segs) == 0 or len(bsegs) == 0:
+        return np.zeros(len(segs), dtype=bool)
+    bcount = np.bincount(bowner, minlength=len(bclosed)).astype(np.int64)
+    bfirst = np.concatenate([[0], np.cumsum(bcount)[:-1]]).astype(np.int64)
+    nb = len(bsegs)
+    mid = bsegs.point_at(np.arange(nb), np.full(nb, 0.5))
+    return _dead_segments(segs.x0, segs.y0, segs.x1, segs.y1, segs.arc, segs.r, segs.sw,
+                          np.ascontiguousarray(gen, dtype=np.int64), int(k), float(stop), bfirst, bcount,
+                          np.ascontiguousarray(bclosed, dtype=np.bool_), bowner, bsegs.x0, bsegs.y0,
+                          bsegs.x1, bsegs.y1, bsegs.arc, np.ascontiguousarray(mid[:, 0]),
+                          np.ascontiguousarray(mid[:, 1]))
+
+
+def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int = 2, stop: float = 0.0,
+                      alive: np.ndarray | None = None):
     """Every crossing or touching point between two segments of the table.
 
     With ``base = (base_segments, base_owner, base_closed)`` (the base curves of an offset: their
@@ -845,6 +919,7 @@ def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int
     ``gen`` (S,) (the base segment each segment offsets), crossings closer than ``stop`` (mm) to one
     of the ``k`` base segments on either side of either generator are left out: they lie inside
     the part of an offset that the trimming removes, so they cannot end a kept slice.
+    ``alive`` (S,) bool, optional: only crossings between alive segments are searched.
 
     Returns
     -------
@@ -858,7 +933,12 @@ def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int
         return (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 4)))
     bb = segs.bboxes()
     gx0, gy0, h, nx, ny = _grid_params(bb, 0.0)
-    counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
+    if alive is None:
+        counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
+    else:
+        ids = np.nonzero(alive)[0]
+        counts, items = _build_grid(np.ascontiguousarray(bb[ids]), gx0, gy0, h, nx, ny)
+        items = ids[items]
     if base is None:
         zi = np.zeros(0, dtype=np.int64)
         zf = np.zeros(0)
