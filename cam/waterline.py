@@ -33,19 +33,87 @@ __all__ = ["waterline"]
 
 def _nodes(*args):
     """Contact test at every grid node: (mx, my) bool."""
-    mx, my = args[-3], args[-2]
+    mx, my = args[-4], args[-3]
     # waking the worker threads costs more than a small grid (~10 ms on a loaded machine)
     return (_nodes_par if mx * my >= 50 * PARALLEL_MIN else _nodes_ser)(*args)
 
 
-def _nodes_kernel(args_T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
-           gx0, gy0, step, mx, my, z):
+@njit(cache=True)
+def _touching(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, x, y, z):
+    """The first triangle found touching the cutter with its tip at (x, y, z), or -1."""
+    c = _cell_of(x, y, ox, oy, cs, nx, ny)
+    if c < 0:
+        return -1
+    for k in range(start[c], start[c + 1]):
+        if box[k, 0] < z:
+            return -1
+        if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
+            continue
+        if _bound(code, R, rc, a, cot, box, k, x, y) < z:
+            continue
+        if _triangle(code, R, rc, a, cot, H, T, items[k], x, y) >= z:
+            return items[k]
+    return -1
+
+
+def _nodes_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
+                  gx0, gy0, step, mx, my, z, b):
+    """Contact at the grid nodes, whole b x b blocks at once where one triangle allows.
+
+    The tip positions where the cutter touches one triangle form a convex set (the
+    superlevel set of a concave height), so when a single triangle touches at the four
+    corners of a block it touches at every node inside: only the corners are tested.
+    """
     B = np.zeros((mx, my), dtype=np.bool_)
+    known = np.zeros((mx, my), dtype=np.bool_)
+    nbx = (mx - 1) // b
+    nby = (my - 1) // b
+    if b > 1 and nbx > 0 and nby > 0:
+        C = np.empty((nbx + 1, nby + 1), dtype=np.int64)
+        for I in prange(nbx + 1):
+            for J in range(nby + 1):
+                C[I, J] = _touching(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs,
+                                    nx, ny, gx0 + I * b * step, gy0 + J * b * step, z)
+        full = np.zeros((nbx, nby), dtype=np.bool_)
+        for I in prange(nbx):
+            for J in range(nby):
+                if C[I, J] < 0 or C[I + 1, J] < 0 or C[I, J + 1] < 0 or C[I + 1, J + 1] < 0:
+                    continue
+                x0 = gx0 + I * b * step
+                y0 = gy0 + J * b * step
+                x1 = gx0 + (I + 1) * b * step
+                y1 = gy0 + (J + 1) * b * step
+                for q in range(4):
+                    j = C[I + (q & 1), J + (q >> 1)]
+                    if (_triangle(code, R, rc, a, cot, H, T, j, x0, y0) >= z
+                            and _triangle(code, R, rc, a, cot, H, T, j, x1, y0) >= z
+                            and _triangle(code, R, rc, a, cot, H, T, j, x0, y1) >= z
+                            and _triangle(code, R, rc, a, cot, H, T, j, x1, y1) >= z):
+                        full[I, J] = True
+                        break
+        for I in range(nbx + 1):
+            for J in range(nby + 1):
+                known[I * b, J * b] = True
+                B[I * b, J * b] = C[I, J] >= 0
+        for I in range(nbx):
+            for J in range(nby):
+                if full[I, J]:
+                    B[I * b:(I + 1) * b + 1, J * b:(J + 1) * b + 1] = True
+                    known[I * b:(I + 1) * b + 1, J * b:(J + 1) * b + 1] = True
     for i in prange(mx):
         for j in range(my):
-            B[i, j] = _touches(code, R, rc, a, cot, H, args_T, start, items, box, ox, oy, cs, nx, ny,
-                               gx0 + i * step, gy0 + j * step, z)
+            if not known[i, j]:
+                B[i, j] = _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs,
+                                   nx, ny, gx0 + i * step, gy0 + j * step, z)
     return B
+
+
+def _points_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny, X, Y, z):
+    out = np.zeros(X.shape[0], dtype=np.bool_)
+    for i in prange(X.shape[0]):
+        out[i] = _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny,
+                          X[i], Y[i], z)
+    return out
 
 
 def _crossings(T, *args):
@@ -313,6 +381,7 @@ def _crossings_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, 
 
 _nodes_par = njit(cache=True, parallel=True)(_nodes_kernel)
 _nodes_ser = njit(cache=True)(_nodes_kernel)
+_points = njit(cache=True)(_points_kernel)
 _crossings_par = njit(cache=True, parallel=True)(_crossings_kernel)
 _crossings_ser = njit(cache=True)(_crossings_kernel)
 
@@ -455,7 +524,9 @@ def waterline(triangles, cutter: Cutter, z: float, *, sampling: float = 0.5) -> 
         raise InvalidInput(f"waterline sampling {step:g} mm gives a {mx}x{my} grid; use a coarser one")
     base = (idx.code, idx.R, idx.rc, idx.a, idx.cot, idx.H, idx.start, idx.items, idx.box,
             idx.ox, idx.oy, idx.cell, idx.nx, idx.ny)
-    B = _nodes(idx.T, *base, gx0, gy0, step, mx, my, zq)
+    # blocks about 3/4 of the cutter radius on a side: mostly inside one triangle's contact set
+    blk = max(1, min(6, int(0.75 * R / step)))
+    B = _nodes(idx.T, *base, gx0, gy0, step, mx, my, zq, blk)
     if not B.any():
         return []
     # saddle cells are decided by their centre
@@ -463,8 +534,7 @@ def waterline(triangles, cutter: Cutter, z: float, *, sampling: float = 0.5) -> 
     sad = (B[:-1, :-1] == B[1:, 1:]) & (B[1:, :-1] == B[:-1, 1:]) & (B[:-1, :-1] != B[1:, :-1])
     si, sj = np.nonzero(sad)
     if len(si):
-        Cs = _nodes(idx.T, *base, gx0 + 0.5 * step, gy0 + 0.5 * step, step, mx - 1, my - 1, zq)
-        C[si, sj] = Cs[si, sj]
+        C[si, sj] = _points(idx.T, *base, gx0 + (si + 0.5) * step, gy0 + (sj + 0.5) * step, zq)
     hmask = B[:-1, :] != B[1:, :]
     vmask = B[:, :-1] != B[:, 1:]
     hi_, hj = np.nonzero(hmask)
