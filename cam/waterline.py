@@ -58,51 +58,65 @@ def _touching(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, 
 
 def _nodes_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx, ny,
                   gx0, gy0, step, mx, my, z, b):
-    """Contact at the grid nodes, whole b x b blocks at once where one triangle allows.
+    """Contact at the grid nodes, whole blocks at once where one triangle allows.
 
     The tip positions where the cutter touches one triangle form a convex set (the
     superlevel set of a concave height), so when a single triangle touches at the four
     corners of a block it touches at every node inside: only the corners are tested.
+    Blocks go from 8b nodes on a side down to b, each level only where the coarser one
+    could not decide.
     """
     B = np.zeros((mx, my), dtype=np.bool_)
     known = np.zeros((mx, my), dtype=np.bool_)
-    nbx = (mx - 1) // b
-    nby = (my - 1) // b
-    if b > 1 and nbx > 0 and nby > 0:
-        C = np.empty((nbx + 1, nby + 1), dtype=np.int64)
-        for I in prange(nbx + 1):
-            for J in range(nby + 1):
-                C[I, J] = _touching(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs,
-                                    nx, ny, gx0 + I * b * step, gy0 + J * b * step, z)
-        full = np.zeros((nbx, nby), dtype=np.bool_)
-        for I in prange(nbx):
-            for J in range(nby):
-                if C[I, J] < 0 or C[I + 1, J] < 0 or C[I, J + 1] < 0 or C[I + 1, J + 1] < 0:
-                    continue
-                x0 = gx0 + I * b * step
-                y0 = gy0 + J * b * step
-                x1 = gx0 + (I + 1) * b * step
-                y1 = gy0 + (J + 1) * b * step
-                for q in range(4):
-                    j = C[I + (q & 1), J + (q >> 1)]
-                    if (_triangle(code, R, rc, a, cot, H, T, j, x0, y0) >= z
-                            and _triangle(code, R, rc, a, cot, H, T, j, x1, y0) >= z
-                            and _triangle(code, R, rc, a, cot, H, T, j, x0, y1) >= z
-                            and _triangle(code, R, rc, a, cot, H, T, j, x1, y1) >= z):
-                        full[I, J] = True
-                        break
-        for I in range(nbx + 1):
-            for J in range(nby + 1):
-                known[I * b, J * b] = True
-                B[I * b, J * b] = C[I, J] >= 0
-        for I in range(nbx):
-            for J in range(nby):
-                if full[I, J]:
-                    B[I * b:(I + 1) * b + 1, J * b:(J + 1) * b + 1] = True
-                    known[I * b:(I + 1) * b + 1, J * b:(J + 1) * b + 1] = True
+    # the triangle found touching at a node: -2 not looked at yet, -1 free
+    tid = np.full((mx, my), -2, dtype=np.int64)
+    if b > 1:
+        for level in range(3, -1, -1):
+            s = b << level
+            nbx = (mx - 1) // s
+            nby = (my - 1) // s
+            for I in prange(nbx):
+                for J in range(nby):
+                    i0 = I * s
+                    j0 = J * s
+                    if known[i0 + s // 2, j0 + s // 2]:
+                        continue  # inside a block filled at a coarser level
+                    full = True
+                    for q in range(4):
+                        i = i0 + (q & 1) * s
+                        j = j0 + (q >> 1) * s
+                        if tid[i, j] == -2:
+                            tid[i, j] = _touching(code, R, rc, a, cot, H, T, start, items, box,
+                                                  ox, oy, cs, nx, ny, gx0 + i * step,
+                                                  gy0 + j * step, z)
+                        if tid[i, j] < 0:
+                            full = False
+                            break
+                    if not full:
+                        continue
+                    x0 = gx0 + i0 * step
+                    y0 = gy0 + j0 * step
+                    x1 = gx0 + (i0 + s) * step
+                    y1 = gy0 + (j0 + s) * step
+                    full = False
+                    for q in range(4):
+                        j = tid[i0 + (q & 1) * s, j0 + (q >> 1) * s]
+                        if ((q == 0 or _triangle(code, R, rc, a, cot, H, T, j, x0, y0) >= z)
+                                and (q == 1 or _triangle(code, R, rc, a, cot, H, T, j, x1, y0) >= z)
+                                and (q == 2 or _triangle(code, R, rc, a, cot, H, T, j, x0, y1) >= z)
+                                and (q == 3 or _triangle(code, R, rc, a, cot, H, T, j, x1, y1) >= z)):
+                            full = True
+                            break
+                    if full:
+                        B[i0:i0 + s + 1, j0:j0 + s + 1] = True
+                        known[i0:i0 + s + 1, j0:j0 + s + 1] = True
     for i in prange(mx):
         for j in range(my):
-            if not known[i, j]:
+            if known[i, j]:
+                continue
+            if tid[i, j] != -2:
+                B[i, j] = tid[i, j] >= 0
+            else:
                 B[i, j] = _touches(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs,
                                    nx, ny, gx0 + i * step, gy0 + j * step, z)
     return B
