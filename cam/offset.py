@@ -210,11 +210,16 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     # likewise a raw segment that lies entirely that close (e.g. the collapsed offset of an arc
     # smaller than |d|) takes no part in the search and yields no slice
     stop = ad - max(1e3 * ctol, 1e3 * eps)
-    from cam.seg2d import dead_segments
+    # and so are the parts of a raw segment's ends near the base's vertices: only crossings
+    # within the remaining window are searched
+    from cam.seg2d import dead_segments, offset_windows
 
-    alive = ~dead_segments(segs, gen, (bsegs, bowner, bclosed), stop=stop, k=2)
-    ii, jj, hits = all_intersections(segs, eps=eps, base=(bsegs, bowner, bclosed), gen=gen, k=2,
-                                     stop=stop, alive=alive)
+    based = (bsegs, bowner, bclosed)
+    alive = ~dead_segments(segs, gen, based, stop=stop, k=2)
+    wlo, whi = offset_windows(segs, gen, based, stop=stop, alive=alive, k=2)
+    alive &= wlo < whi
+    ii, jj, hits = all_intersections(segs, eps=eps, base=based, gen=gen, k=2, stop=stop, alive=alive,
+                                     window=(wlo, whi))
 
     # split points per raw segment, sorted along it; both sides of a crossing share its point
     n = len(segs)

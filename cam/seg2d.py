@@ -824,13 +824,166 @@ def _dead_segments(x0, y0, x1, y1, arc, r, sw, gen, k, stop, bfirst, bcount, bcl
 
 
 @njit(cache=True)
+def _disc_cut(lo, hi, f1, f2):
+    """Shrink the window ``[lo, hi]`` by the interval ``(f1, f2)`` when it covers an end."""
+    if f1 <= lo < f2:
+        lo = f2
+    if f1 < hi <= f2:
+        hi = f1
+    return lo, hi
+
+
+@njit(cache=True)
+def _windows(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, alive, gen, k, stop, bfirst, bcount, bclosed, bowner,
+             bx0, by0, bx1, by1, barc, bmx, bmy):
+    """Per segment, the window ``[lo, hi]`` (fractions) outside which it is surely closer than
+    ``stop`` to the base: the parts at its ends inside discs of radius ``stop`` about the end
+    points (and arc middles) of the ``k`` base segments on either side of its generator are cut
+    off. ``lo >= hi`` when the discs cover it all."""
+    n = len(x0)
+    lo = np.zeros(n)
+    hi = np.ones(n)
+    cuts = np.empty((3 * 3 * (2 * k + 1), 2))
+    rr = stop * stop
+    for i in range(n):
+        if not alive[i]:
+            continue
+        g = gen[i]
+        c = bowner[g]
+        f = bfirst[c]
+        m = bcount[c]
+        nc = 0
+        for t in range(2 * k + 1):
+            off = (t + 1) // 2 if t % 2 else -(t // 2)
+            j = g - f + off
+            if bclosed[c]:
+                j = j % m
+            elif j < 0 or j >= m:
+                continue
+            b = f + j
+            for q in range(3 if barc[b] else 2):
+                qx = bx0[b] if q == 0 else (bx1[b] if q == 1 else bmx[b])
+                qy = by0[b] if q == 0 else (by1[b] if q == 1 else bmy[b])
+                if arc[i]:
+                    dq = math.hypot(qx - cx[i], qy - cy[i])
+                    ri = r[i]
+                    if dq + ri < stop:
+                        cuts[nc, 0] = -1.0
+                        cuts[nc, 1] = 2.0
+                        nc += 1
+                        continue
+                    if dq == 0.0 or dq >= ri + stop or dq <= ri - stop:
+                        continue
+                    ca = (ri * ri + dq * dq - rr) / (2.0 * ri * dq)
+                    if ca >= 1.0:
+                        continue
+                    al = math.pi if ca <= -1.0 else math.acos(ca)
+                    phi = math.atan2(qy - cy[i], qx - cx[i])
+                    asw = abs(sw[i])
+                    delta = phi - a0[i] if sw[i] >= 0 else a0[i] - phi
+                    delta = delta % TWO_PI
+                    for w in range(-1, 2):
+                        fm = (delta + w * TWO_PI) / asw
+                        h = al / asw
+                        if fm + h > 0.0 and fm - h < 1.0:
+                            cuts[nc, 0] = fm - h
+                            cuts[nc, 1] = fm + h
+                            nc += 1
+                else:
+                    dx = x1[i] - x0[i]
+                    dy = y1[i] - y0[i]
+                    aa = dx * dx + dy * dy
+                    if aa == 0.0:
+                        continue
+                    ex = x0[i] - qx
+                    ey = y0[i] - qy
+                    bq = dx * ex + dy * ey
+                    cq = ex * ex + ey * ey - rr
+                    disc = bq * bq - aa * cq
+                    if disc <= 0.0:
+                        continue
+                    sq = math.sqrt(disc)
+                    cuts[nc, 0] = (-bq - sq) / aa
+                    cuts[nc, 1] = (-bq + sq) / aa
+                    nc += 1
+        a = 0.0
+        z = 1.0
+        # cuts may chain (one disc covers the end of another): repeat until nothing moves
+        for _ in range(nc + 1):
+            a_prev = a
+            z_prev = z
+            for u in range(nc):
+                a, z = _disc_cut(a, z, cuts[u, 0], cuts[u, 1])
+            if a == a_prev and z == z_prev:
+                break
+        lo[i] = a
+        hi[i] = z
+    return lo, hi
+
+
+@njit(cache=True)
+def _window_boxes(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, lo, hi):
+    """Boxes (S, 4) of the windows ``[lo, hi]`` of the segments (the whole box where the window
+    is the whole segment)."""
+    n = len(x0)
+    out = bb.copy()
+    for i in range(n):
+        if lo[i] <= 0.0 and hi[i] >= 1.0:
+            continue
+        fa = max(lo[i], 0.0)
+        fb = min(hi[i], 1.0)
+        if fb < fa:
+            fb = fa
+        if not arc[i]:
+            ax = x0[i] + fa * (x1[i] - x0[i])
+            ay = y0[i] + fa * (y1[i] - y0[i])
+            bx = x0[i] + fb * (x1[i] - x0[i])
+            by = y0[i] + fb * (y1[i] - y0[i])
+            out[i, 0] = min(ax, bx)
+            out[i, 1] = min(ay, by)
+            out[i, 2] = max(ax, bx)
+            out[i, 3] = max(ay, by)
+            continue
+        s0 = a0[i] + fa * sw[i]
+        ssw = (fb - fa) * sw[i]
+        ax = cx[i] + r[i] * math.cos(s0)
+        ay = cy[i] + r[i] * math.sin(s0)
+        bx = cx[i] + r[i] * math.cos(s0 + ssw)
+        by = cy[i] + r[i] * math.sin(s0 + ssw)
+        xmin = min(ax, bx)
+        xmax = max(ax, bx)
+        ymin = min(ay, by)
+        ymax = max(ay, by)
+        for q in range(4):
+            ang = 0.5 * math.pi * q
+            delta = (ang - s0) % TWO_PI if ssw >= 0 else (s0 - ang) % TWO_PI
+            if delta <= abs(ssw):
+                if q == 0:
+                    xmax = cx[i] + r[i]
+                elif q == 1:
+                    ymax = cy[i] + r[i]
+                elif q == 2:
+                    xmin = cx[i] - r[i]
+                else:
+                    ymin = cy[i] - r[i]
+        # never larger than the whole segment's (exact) box
+        out[i, 0] = max(xmin, bb[i, 0])
+        out[i, 1] = max(ymin, bb[i, 1])
+        out[i, 2] = min(xmax, bb[i, 2])
+        out[i, 3] = min(ymax, bb[i, 3])
+    return out
+
+
+@njit(cache=True)
 def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items,
                        gx0, gy0, h, nx, ny, eps, gen, k, stop, bfirst, bcount, bclosed, bowner,
-                       bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw):
+                       bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw, wlo, whi):
     """All crossings (see :func:`all_intersections`). With a non-empty ``gen`` (generator base
     segment of every segment), a crossing is dropped when a base segment within ``k`` of either
-    generator is closer to it than ``stop``."""
+    generator is closer to it than ``stop``; with non-empty ``wlo``/``whi`` also when it lies
+    outside the window ``[wlo, whi]`` (fractions) of either segment."""
     filt = len(gen) > 0
+    win = len(wlo) > 0
     cap = 1024
     res_i = np.empty(cap, dtype=np.int64)
     res_j = np.empty(cap, dtype=np.int64)
@@ -864,6 +1017,9 @@ def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items
                 a, b = (i, j) if i < j else (j, i)
                 m = _pair_intersections(a, b, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, tmp)
                 for q in range(m):
+                    if win and (tmp[q, 0] < wlo[a] or tmp[q, 0] > whi[a] or tmp[q, 1] < wlo[b]
+                                or tmp[q, 1] > whi[b]):
+                        continue
                     if filt and (_near_base(tmp[q, 2], tmp[q, 3], gen[a], k, stop, bfirst, bcount, bclosed,
                                             bowner, bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw)
                                  or _near_base(tmp[q, 2], tmp[q, 3], gen[b], k, stop, bfirst, bcount, bclosed,
@@ -910,8 +1066,26 @@ def dead_segments(segs: Segments, gen: np.ndarray, base, *, stop: float, k: int 
                           np.ascontiguousarray(mid[:, 1]))
 
 
+def offset_windows(segs: Segments, gen: np.ndarray, base, *, stop: float, alive: np.ndarray, k: int = 2):
+    """Windows ``(lo, hi)`` (S,) of fractions outside which each segment is surely closer than
+    ``stop`` (mm) to the base curves (see :func:`dead_segments` for ``base`` and ``gen``); segments
+    not ``alive`` keep ``[0, 1]``. ``lo >= hi``: the whole segment is that close."""
+    bsegs, bowner, bclosed = base
+    bowner = np.ascontiguousarray(bowner, dtype=np.int64)
+    if len(segs) == 0 or len(bsegs) == 0:
+        return np.zeros(len(segs)), np.ones(len(segs))
+    bcount = np.bincount(bowner, minlength=len(bclosed)).astype(np.int64)
+    bfirst = np.concatenate([[0], np.cumsum(bcount)[:-1]]).astype(np.int64)
+    nb = len(bsegs)
+    mid = bsegs.point_at(np.arange(nb), np.full(nb, 0.5))
+    return _windows(*segs.columns(), np.ascontiguousarray(alive, dtype=np.bool_),
+                    np.ascontiguousarray(gen, dtype=np.int64), int(k), float(stop), bfirst, bcount,
+                    np.ascontiguousarray(bclosed, dtype=np.bool_), bowner, bsegs.x0, bsegs.y0, bsegs.x1,
+                    bsegs.y1, bsegs.arc, np.ascontiguousarray(mid[:, 0]), np.ascontiguousarray(mid[:, 1]))
+
+
 def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int = 2, stop: float = 0.0,
-                      alive: np.ndarray | None = None):
+                      alive: np.ndarray | None = None, window: tuple[np.ndarray, np.ndarray] | None = None):
     """Every crossing or touching point between two segments of the table.
 
     With ``base = (base_segments, base_owner, base_closed)`` (the base curves of an offset: their
@@ -920,6 +1094,8 @@ def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int
     of the ``k`` base segments on either side of either generator are left out: they lie inside
     the part of an offset that the trimming removes, so they cannot end a kept slice.
     ``alive`` (S,) bool, optional: only crossings between alive segments are searched.
+    ``window = (lo, hi)``, optional (S,) fractions: only crossings within ``[lo, hi]`` of both
+    segments are searched and reported (fractions stay those of the whole segments).
 
     Returns
     -------
@@ -933,6 +1109,12 @@ def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int
         return (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 4)))
     bb = segs.bboxes()
     gx0, gy0, h, nx, ny = _grid_params(bb, 0.0)
+    if window is None:
+        wlo = whi = np.zeros(0)
+    else:
+        wlo = np.ascontiguousarray(window[0], dtype=np.float64)
+        whi = np.ascontiguousarray(window[1], dtype=np.float64)
+        bb = _window_boxes(*segs.columns(), bb, wlo, whi)
     if alive is None:
         counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
     else:
@@ -944,7 +1126,7 @@ def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int
         zf = np.zeros(0)
         return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps),
                                   zi, 0, 0.0, zi, zi, np.zeros(0, dtype=np.bool_), zi,
-                                  zf, zf, zf, zf, np.zeros(0, dtype=np.bool_), zf, zf, zf, zf, zf)
+                                  zf, zf, zf, zf, np.zeros(0, dtype=np.bool_), zf, zf, zf, zf, zf, wlo, whi)
     bsegs, bowner, bclosed = base
     bowner = np.ascontiguousarray(bowner, dtype=np.int64)
     nc = len(bclosed)
@@ -952,7 +1134,7 @@ def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int
     bfirst = np.concatenate([[0], np.cumsum(bcount)[:-1]]).astype(np.int64)
     return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps),
                               np.ascontiguousarray(gen, dtype=np.int64), int(k), float(stop), bfirst, bcount,
-                              np.ascontiguousarray(bclosed, dtype=np.bool_), bowner, *bsegs.columns())
+                              np.ascontiguousarray(bclosed, dtype=np.bool_), bowner, *bsegs.columns(), wlo, whi)
 
 
 def self_intersections(contour: Contour, *, eps: float = 1e-9) -> np.ndarray:
