@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -43,14 +44,22 @@ def spline_200():
     return BSpline(s.c[: len(s.t) - 4], s.t, 3)
 
 
-def timed(fn, repeat):
-    best = math.inf
-    out = None
+def timed(fns, repeat):
+    """Best wall and CPU time of each function over ``repeat`` rounds, and its last output.
+
+    The functions run interleaved (one call of each per round), so a burst of load on a shared
+    machine hits all of them alike instead of one of them.
+    """
+    wall = [math.inf] * len(fns)
+    cpu = [math.inf] * len(fns)
+    outs = [None] * len(fns)
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+        for k, fn in enumerate(fns):
+            t0, c0 = time.perf_counter(), time.process_time()
+            outs[k] = fn()
+            wall[k] = min(wall[k], time.perf_counter() - t0)
+            cpu[k] = min(cpu[k], time.process_time() - c0)
+    return wall, cpu, outs
 
 
 def clipper(points, d):
@@ -94,27 +103,29 @@ def main():
     spline = spline_200()
     # warm-up: numba kernels load from the cache (or compile) outside the timed runs
     offset(ring, 1.0)
-    print(f"{'input':<28}{'d':>6}{'chipload s':>12}{'pyclipper s':>13}{'ratio':>7}{'shapely s':>11}"
-          f"{'ratio':>7}{'H(clip) mm':>12}{'H(geos) mm':>12}{'arcs':>7}")
+    print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"{'input':<28}{'d':>6}{'chipload s':>12}{'pyclipper s':>13}{'ratio':>7}{'cpu ratio':>10}"
+          f"{'shapely s':>11}{'ratio':>7}{'H(clip) mm':>12}{'H(geos) mm':>12}{'arcs':>7}")
     rows = []
     for name, d in (("ring 10k vertices + arcs", -3.0), ("ring 10k vertices + arcs", 3.0),
                     ("B-spline 200 ctrl", -3.0), ("B-spline 200 ctrl", 3.0)):
         if name.startswith("ring"):
             pts = ring.sample(ARC_TOL)
-            t_ours, pieces = timed(lambda: offset(ring, d), args.repeat)
+            ours = lambda: offset(ring, d)  # noqa: E731
         else:
             pts = curve_to_contour(spline, tol=1e-4).sample(ARC_TOL / 10)
-            t_ours, pieces = timed(lambda: offset_curve(spline, d, tol=1e-4), args.repeat)
-        t_clip, rings_c = timed(lambda: clipper(pts, d), args.repeat)
-        t_geos, rings_g = timed(lambda: geos(pts, d), args.repeat)
+            ours = lambda: offset_curve(spline, d, tol=1e-4)  # noqa: E731
+        wall, cpu, (pieces, rings_c, rings_g) = timed([ours, lambda: clipper(pts, d), lambda: geos(pts, d)],
+                                                      args.repeat)
         arcs = sum(int(np.count_nonzero(p.bulges)) for p in pieces)
-        row = (name, d, t_ours, t_clip, t_clip / t_ours, t_geos, t_geos / t_ours,
+        row = (name, d, wall[0], wall[1], wall[1] / wall[0], cpu[1] / cpu[0], wall[2], wall[2] / wall[0],
                hausdorff(pieces, rings_c), hausdorff(pieces, rings_g), arcs)
         rows.append(row)
-        print(f"{row[0]:<28}{row[1]:>6.1f}{row[2]:>12.4f}{row[3]:>13.4f}{row[4]:>7.2f}{row[5]:>11.4f}"
-              f"{row[6]:>7.2f}{row[7]:>12.2e}{row[8]:>12.2e}{row[9]:>7d}")
-    print("ratio = peer time / chipload time (> 1: chipload faster). Peers get the input sampled at "
-          f"{ARC_TOL} mm chord and produce polygons; chipload keeps arcs exact.")
+        print(f"{row[0]:<28}{row[1]:>6.1f}{row[2]:>12.4f}{row[3]:>13.4f}{row[4]:>7.2f}{row[5]:>10.2f}"
+              f"{row[6]:>11.4f}{row[7]:>7.2f}{row[8]:>12.2e}{row[9]:>12.2e}{row[10]:>7d}")
+    print("ratio = peer time / chipload time (> 1: chipload faster), best of --repeat interleaved rounds; "
+          "cpu ratio: the same with process CPU time (less disturbed by other load). Peers get the input "
+          f"sampled at {ARC_TOL} mm chord and produce polygons; chipload keeps arcs exact.")
 
 
 if __name__ == "__main__":
