@@ -512,13 +512,6 @@ def offset_many(contours: Sequence[Contour], distance: float, *, tol: float = to
 
 # ----------------------------------------------------------------------------- splines
 
-def _fits_xy(xs, ys, i, j, eps):
-    from cam.seg2d import fit_arc_span
-
-    ok, b = fit_arc_span(xs, ys, int(i), int(j), float(eps))
-    return b if ok else None
-
-
 def fit_arcs(points, *, tol: float, closed: bool = False) -> Contour:
     """A line/arc contour within ``tol`` (mm) of a dense polyline (greedy longest-arc fit).
 
@@ -537,41 +530,11 @@ def fit_arcs(points, *, tol: float, closed: bool = False) -> Contour:
     n = len(pts)
     if n < 2:
         raise InvalidInput("fit_arcs needs at least two points")
-    verts, bul = [pts[0]], []
-    xs, ys = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
+    from cam.seg2d import fit_arcs_greedy
 
-    def _fits(p, i0, j0, e):  # the compiled test on these samples
-        return _fits_xy(xs, ys, i0, j0, e)
-
-    i = 0
-    while i < n - 1:
-        # grow the step exponentially, then bisect for the longest arc that still fits
-        best_j, best_b = i + 1, 0.0
-        step = 2
-        while i + step < n:
-            b = _fits(pts, i, i + step, tol)
-            if b is None:
-                break
-            best_j, best_b = i + step, b
-            step *= 2
-        lo, hi = best_j, min(i + step, n - 1)
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            b = _fits(pts, i, mid, tol)
-            if b is None:
-                hi = mid
-            else:
-                lo, best_b = mid, b
-        if hi == n - 1 and hi > lo:
-            b = _fits(pts, i, hi, tol)
-            if b is not None:
-                lo, best_b = hi, b
-        best_j = lo
-        verts.append(pts[best_j])
-        bul.append(best_b if best_j - i >= 2 else 0.0)
-        i = best_j
-    v = np.array(verts)
-    b = np.array(bul + [0.0])
+    idx, bul = fit_arcs_greedy(np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), float(tol))
+    v = pts[idx]
+    b = np.concatenate([bul, [0.0]])
     if closed:
         return Contour(v[:-1], b[:-1], True)
     return Contour(v, b, False)

@@ -1215,3 +1215,50 @@ def fit_arc_span(px, py, i, j, eps):
             return False, 0.0
         prev = ang
     return True, math.tan(sweep / 4.0)
+
+
+@njit(cache=True)
+def fit_arcs_greedy(px, py, eps):
+    """Greedy longest-span line/arc fit through samples (the loop of :func:`cam.offset.fit_arcs`).
+
+    From each kept sample, the span grows exponentially while :func:`fit_arc_span` accepts it,
+    then bisects for the longest accepted span. Returns the kept sample indices (K,) int64 and
+    the bulge (K - 1,) of the span that starts at each of them (0 for two-sample spans).
+    """
+    n = len(px)
+    idx = np.empty(n, dtype=np.int64)
+    bul = np.empty(n, dtype=np.float64)
+    idx[0] = 0
+    nk = 1
+    i = 0
+    while i < n - 1:
+        best_j = i + 1
+        best_b = 0.0
+        step = 2
+        while i + step < n:
+            ok, b = fit_arc_span(px, py, i, i + step, eps)
+            if not ok:
+                break
+            best_j = i + step
+            best_b = b
+            step *= 2
+        lo = best_j
+        hi = min(i + step, n - 1)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            ok, b = fit_arc_span(px, py, i, mid, eps)
+            if not ok:
+                hi = mid
+            else:
+                lo = mid
+                best_b = b
+        if hi == n - 1 and hi > lo:
+            ok, b = fit_arc_span(px, py, i, hi, eps)
+            if ok:
+                lo = hi
+                best_b = b
+        bul[nk - 1] = best_b if lo - i >= 2 else 0.0
+        idx[nk] = lo
+        nk += 1
+        i = lo
+    return idx[:nk], bul[:nk - 1]
