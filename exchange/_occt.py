@@ -78,17 +78,25 @@ def pin_statics(unit: str = "MM") -> None:
         log.debug("could not set xstep.cascade.unit=%s", unit)
 
 
-def trace_levels() -> list:
-    """The trace level of every printer of OCCT's default messenger."""
+def _printers() -> list:
+    """The printers of OCCT's default messenger.
+
+    Indexed, not iterated: Python iteration over an OCCT sequence ends on an OCCT range
+    exception, which costs about 1 ms (several per cross-check).
+    """
     from OCP.Message import Message
 
-    return [p.GetTraceLevel() for p in Message.DefaultMessenger_s().Printers()]
+    seq = Message.DefaultMessenger_s().Printers()
+    return [seq.Value(i) for i in range(1, seq.Size() + 1)]
+
+
+def trace_levels() -> list:
+    """The trace level of every printer of OCCT's default messenger."""
+    return [p.GetTraceLevel() for p in _printers()]
 
 
 def set_trace_levels(levels: list) -> None:
-    from OCP.Message import Message
-
-    for printer, level in zip(Message.DefaultMessenger_s().Printers(), levels):
+    for printer, level in zip(_printers(), levels):
         printer.SetTraceLevel(level)
 
 

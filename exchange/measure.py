@@ -104,40 +104,262 @@ def bbox(shape) -> list | None:
     return [float(v) for v in box.Get()]
 
 
-#: surface types whose plain ``BRepBndLib.Add`` box provably contains the face (B-spline and
-#: Bezier: convex hull of the poles of the face's spans; sphere, torus: analytic bounds), and
-#: whose ``AddOptimal`` runs a costly global search (~0.1 s a face)
-_BOUNDED_TYPES = ("GeomAbs_BSplineSurface", "GeomAbs_BezierSurface", "GeomAbs_Sphere", "GeomAbs_Torus")
+#: AddOptimal enlarges the box it finds by numerical search by ``Precision::Confusion()``
+_SEARCH_EPS = 1e-7
 
 
-def optimal_box(shape) -> list | None:
-    """The box :func:`bbox` returns, computed face by face, skipping faces that cannot matter.
+def _edge_box_surface(adaptor) -> bool:
+    """True where ``BRepBndLib.AddOptimal`` boxes a face by its edges alone (OCCT's ``CanUseEdges``).
 
-    ``BRepBndLib.AddOptimal`` forms the union of the optimal boxes of every face occurrence,
-    every edge not in a face and every vertex not in an edge (with no shape tolerance, no gap
-    is added). The same union is built here, but a B-spline, sphere or torus face whose cheap
-    conservative box (``BRepBndLib.Add``) already lies inside the union of the other pieces
-    cannot change it, so its expensive optimal box is not computed. Faces are therefore taken
-    cheapest first. The result is the same box, not an approximation.
+    Those faces are cheap and their box follows the 3D edge curves, which may stand off the
+    surface by the edge tolerance, so a surface bound says nothing about them.
     """
     from OCP import GeomAbs
-    from OCP.Bnd import Bnd_Box
-    from OCP.BRepAdaptor import BRepAdaptor_Surface
-    from OCP.BRepBndLib import BRepBndLib
-    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_VERTEX
+
+    kind = adaptor.GetType()
+    if kind in (GeomAbs.GeomAbs_Plane, GeomAbs.GeomAbs_Cylinder, GeomAbs.GeomAbs_Cone,
+                GeomAbs.GeomAbs_SurfaceOfExtrusion):
+        return True
+    if kind == GeomAbs.GeomAbs_SurfaceOfRevolution:
+        return adaptor.BasisCurve().GetType() == GeomAbs.GeomAbs_Line
+    if kind == GeomAbs.GeomAbs_OffsetSurface:
+        return _edge_box_surface(adaptor.BasisSurface())
+    if kind == GeomAbs.GeomAbs_BSplineSurface:
+        bs = adaptor.BSpline()
+        return (bs.UDegree() == 1 and bs.NbUKnots() == 2) or (bs.VDegree() == 1 and bs.NbVKnots() == 2)
+    if kind == GeomAbs.GeomAbs_BezierSurface:
+        bz = adaptor.Bezier()
+        return bz.UDegree() == 1 or bz.VDegree() == 1
+    return False
+
+
+def _uv_rect(face, adaptor):
+    """A parameter rectangle containing the one ``AddOptimal`` searches for ``face``.
+
+    OCCT searches the surface's own bounds for a natural-restriction face and otherwise the
+    box of the face's pcurves (clamped to the bounds where not periodic). The pcurve box here
+    is the conservative one (``BndLib_Add2dCurve.Add``) and a little wider, so it contains
+    OCCT's; a periodic direction spanning a full period or more is one full period.
+    """
+    from OCP.Bnd import Bnd_Box2d
+    from OCP.BndLib import BndLib_Add2dCurve
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Curve2d
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FORWARD
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS
 
-    bounded = {getattr(GeomAbs, n) for n in _BOUNDED_TYPES}
+    nat = [adaptor.FirstUParameter(), adaptor.LastUParameter(), adaptor.FirstVParameter(),
+           adaptor.LastVParameter()]
+    fwd = face.Oriented(TopAbs_FORWARD)
+    if not BRep_Tool.NaturalRestriction_s(TopoDS.Face_s(fwd)):
+        box = Bnd_Box2d()
+        ex = TopExp_Explorer(fwd, TopAbs_EDGE)
+        while ex.More():
+            edge = TopoDS.Edge_s(ex.Current())
+            ex.Next()
+            if BRep_Tool.CurveOnSurface_s(edge, TopoDS.Face_s(fwd), 0.0, 0.0) is None:
+                continue  # OCCT skips an edge without pcurve as well
+            BndLib_Add2dCurve.Add_s(BRepAdaptor_Curve2d(edge, TopoDS.Face_s(fwd)), 1e-9, box)
+        if not box.IsVoid():
+            u0, v0, u1, v1 = box.Get()
+            nat = [u0, u1, v0, v1]
+    rect = []
+    for (lo, hi), periodic, period, (blo, bhi) in (
+            ((nat[0], nat[1]), adaptor.IsUPeriodic(), adaptor.UPeriod() if adaptor.IsUPeriodic() else 0.0,
+             (adaptor.FirstUParameter(), adaptor.LastUParameter())),
+            ((nat[2], nat[3]), adaptor.IsVPeriodic(), adaptor.VPeriod() if adaptor.IsVPeriodic() else 0.0,
+             (adaptor.FirstVParameter(), adaptor.LastVParameter()))):
+        pad = 1e-9 * max(1.0, abs(lo), abs(hi))
+        lo, hi = lo - pad, hi + pad
+        if periodic:
+            if hi - lo >= period:
+                hi = lo + period
+        else:
+            lo, hi = max(lo, blo), min(hi, bhi)
+        if not hi > lo:
+            return None
+        rect += [lo, hi]
+    return rect
+
+
+def _angles_in(theta: float, lo: float, hi: float) -> list:
+    """``theta + k * 2 pi`` for every integer k that lands in ``[lo, hi]``."""
+    import math
+
+    two_pi = 2.0 * math.pi
+    k = math.ceil((lo - theta) / two_pi)
+    out = []
+    t = theta + k * two_pi
+    while t <= hi:
+        out.append(t)
+        t += two_pi
+    return out
+
+
+def _torus_extremes(pos, big: float, small: float, rect):
+    """Exact ``(lo (3,), hi (3,))`` of a torus or sphere over a parameter rectangle, in closed form.
+
+    ``P(u, v) = O + (R + r cos v)(cos u X + sin u Y) + r sin v Z`` (OCCT's parametrisation of a
+    torus with frame ``pos``; a sphere of radius r is the case R = 0).
+    A coordinate ``c + (R + r cos v) g(u) + r d sin v`` with ``g = a cos u + b sin u`` has
+    its extremes at the corners, on the sides where ``g' = 0`` (``u = atan2(b, a) + k pi``)
+    or ``tan v = d / g(u)``, and inside at ``u = atan2(b, a) + k pi``, ``tan v = d / (+-hypot(a, b))``,
+    or where ``R + r cos v = 0`` (spindle tori: there the coordinate does not depend on u).
+    """
+    import math
+
+    o = pos.Location().XYZ()
+    axes = [pos.XDirection().XYZ(), pos.YDirection().XYZ(), pos.Direction().XYZ()]
+    u0, u1, v0, v1 = rect
+    lo, hi = [], []
+    for k, get in enumerate((lambda p: p.X(), lambda p: p.Y(), lambda p: p.Z())):
+        c = get(o)
+        a, b, d = (get(ax) for ax in axes)
+        s = math.hypot(a, b)
+
+        def f(u, v):
+            return c + (big + small * math.cos(v)) * (a * math.cos(u) + b * math.sin(u)) + small * d * math.sin(v)
+
+        us = [u0, u1]
+        vs = [v0, v1]
+        base_u = math.atan2(b, a)
+        crit_u = _angles_in(base_u, u0, u1) + _angles_in(base_u + math.pi, u0, u1)
+        pts = [(u, v) for u in us for v in vs]
+        pts += [(u, v) for u in crit_u for v in vs]
+        for u in us:
+            g = a * math.cos(u) + b * math.sin(u)
+            base_v = math.atan2(d, g)
+            pts += [(u, v) for v in _angles_in(base_v, v0, v1) + _angles_in(base_v + math.pi, v0, v1)]
+        for u in crit_u:
+            g = a * math.cos(u) + b * math.sin(u)
+            base_v = math.atan2(d, g)
+            pts += [(u, v) for v in _angles_in(base_v, v0, v1) + _angles_in(base_v + math.pi, v0, v1)]
+        if small > 0.0 and abs(big) <= small:
+            base_v = math.acos(-big / small)
+            pts += [(u0, v) for v in _angles_in(base_v, v0, v1) + _angles_in(-base_v, v0, v1)]
+        if s == 0.0:  # coordinate along the axis: g == 0, any u is critical
+            pts += [(u0, v) for v in _angles_in(math.atan2(d, 0.0), v0, v1)
+                    + _angles_in(math.atan2(d, 0.0) + math.pi, v0, v1)]
+        vals = [f(u, v) for u, v in pts]
+        lo.append(min(vals))
+        hi.append(max(vals))
+    return lo, hi
+
+
+def _pole_hull(bspline):
+    """Box of the poles of a B-spline surface (it contains the surface: positive weights)."""
+    from OCP.Bnd import Bnd_Box
+    from OCP.BndLib import BndLib_AddSurface
+    from OCP.GeomAdaptor import GeomAdaptor_Surface
+
+    box = Bnd_Box()
+    BndLib_AddSurface.Add_s(GeomAdaptor_Surface(bspline), 0.0, box)
+    if box.IsVoid():
+        return None
+    v = box.Get()
+    return list(v[:3]), list(v[3:])
+
+
+def _surface_extremes(face, adaptor, rect):
+    """``(lo, hi)`` containing the surface over ``rect``, or None when no cheap bound is known."""
+    from OCP import GeomAbs
+    from OCP.BRep import BRep_Tool
+    from OCP.Geom import Geom_RectangularTrimmedSurface
+    from OCP.GeomConvert import GeomConvert
+
+    kind = adaptor.GetType()
+    u0, u1, v0, v1 = rect
+    if kind == GeomAbs.GeomAbs_Torus:
+        torus = adaptor.Torus()
+        return _torus_extremes(torus.Position(), torus.MajorRadius(), torus.MinorRadius(), rect)
+    if kind == GeomAbs.GeomAbs_Sphere:
+        sphere = adaptor.Sphere()
+        return _torus_extremes(sphere.Position(), 0.0, sphere.Radius(), rect)
+    if kind == GeomAbs.GeomAbs_BSplineSurface:
+        bs = adaptor.BSpline().Copy()  # global coordinates (the face's location applied)
+        bs.Segment(u0, u1, v0, v1)
+        return _pole_hull(bs)
+    if kind == GeomAbs.GeomAbs_BezierSurface:
+        bs = GeomConvert.SurfaceToBSplineSurface_s(adaptor.Bezier())
+        bs.Segment(u0, u1, v0, v1)
+        return _pole_hull(bs)
+    if kind == GeomAbs.GeomAbs_SurfaceOfRevolution and adaptor.BasisCurve().GetType() in (
+            GeomAbs.GeomAbs_BSplineCurve, GeomAbs.GeomAbs_BezierCurve, GeomAbs.GeomAbs_Circle,
+            GeomAbs.GeomAbs_Ellipse):
+        # The rational B-spline form of such a surface of revolution is exact.
+        surf = BRep_Tool.Surface_s(face)
+        return _pole_hull(GeomConvert.SurfaceToBSplineSurface_s(Geom_RectangularTrimmedSurface(surf, u0, u1, v0, v1)))
+    return None
+
+
+def face_bound(face) -> list | None:
+    """A box that contains ``BRepBndLib.AddOptimal``'s box of ``face`` for a costly face, else None.
+
+    For a face that OCCT boxes by numerical search (torus, B-spline, Bezier, surface of
+    revolution of a curve...), ``AddOptimal`` returns values of surface points in a parameter
+    rectangle, enlarged by ``Precision::Confusion()``, and possibly trimmed to the edges. The
+    exact extremes of the surface over a rectangle that contains OCCT's (closed form for a
+    torus, the convex hull of the poles of the B-spline segment otherwise), enlarged the same
+    way, contain it. None for faces boxed by their edges and for faces with no cheap bound.
+    """
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.TopoDS import TopoDS
+
+    f = TopoDS.Face_s(face)
+    if not BRep_Tool.IsGeometric_s(f):  # a mesh face (STL): AddOptimal ignores it too
+        return None
+    adaptor = BRepAdaptor_Surface(f, False)
+    if _edge_box_surface(adaptor):
+        return None
+    try:
+        rect = _uv_rect(f, adaptor)
+        ext = None if rect is None else _surface_extremes(f, adaptor, rect)
+    except Exception:  # noqa: BLE001 - OCCT refuses odd geometry: measure the face itself
+        return None
+    if ext is None:
+        return None
+    lo, hi = ext
+    pad = [_SEARCH_EPS + 1e-12 * max(1.0, abs(x), abs(y)) for x, y in zip(lo, hi)]
+    return [lo[i] - pad[i] for i in range(3)] + [hi[i] + pad[i] for i in range(3)]
+
+
+def optimal_box(shape, *, skip: float = 2 * _SEARCH_EPS) -> list | None:
+    """The box :func:`bbox` returns, computed piece by piece, skipping faces that cannot matter.
+
+    ``BRepBndLib.AddOptimal`` forms the union of the optimal boxes of every face occurrence,
+    every edge not in a face and every vertex not in an edge (with no shape tolerance, no gap
+    is added). The same union is built here, but the costly faces (numerical search: about
+    10-50 ms each) are taken last, farthest-reaching first, and a face whose bound
+    (:func:`face_bound`) lies within ``skip`` mm of the union of the others is not searched.
+    The result is the whole-shape ``AddOptimal`` box, or smaller than it by at most ``skip``
+    on a side (a skipped face that touches the box from inside, within OCCT's own search
+    tolerance of 1e-7 mm).
+
+    Parameters
+    ----------
+    shape : OCP.TopoDS.TopoDS_Shape
+    skip : float, keyword-only
+        How far (mm) a face may reach beyond the union of the others and still be skipped;
+        0 reproduces ``AddOptimal`` to the last bit, at the price of searching faces that
+        touch the box.
+    """
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_VERTEX
+    from OCP.TopExp import TopExp_Explorer
+
     first, later = [], []
     for kind, avoid in ((TopAbs_FACE, None), (TopAbs_EDGE, TopAbs_FACE), (TopAbs_VERTEX, TopAbs_EDGE)):
         ex = TopExp_Explorer(shape, kind) if avoid is None else TopExp_Explorer(shape, kind, avoid)
         while ex.More():
             s = ex.Current()
-            if kind == TopAbs_FACE and BRepAdaptor_Surface(TopoDS.Face_s(s), False).GetType() in bounded:
-                later.append(s)
-            else:
+            bound = face_bound(s) if kind == TopAbs_FACE else None
+            if bound is None:
                 first.append(s)
+            else:
+                later.append((s, bound))
             ex.Next()
     lo = [float("inf")] * 3
     hi = [float("-inf")] * 3
@@ -154,21 +376,15 @@ def optimal_box(shape) -> list | None:
 
     for s in first:
         add(s)
-    pending = []
-    for s in later:
-        c = Bnd_Box()
-        BRepBndLib.Add_s(s, c, False)
-        pending.append((s, None if c.IsVoid() else c.Get()))
 
     def overhang(v):
-        if v is None:
-            return float("inf")
         return max(max(lo[i] - v[i], v[i + 3] - hi[i]) for i in range(3))
 
     # The face reaching farthest out first: its exact box tends to cover the others.
+    pending = later
     while pending:
         k, far = max(enumerate(overhang(v) for _, v in pending), key=lambda kv: kv[1])
-        if far <= 0.0:
+        if far <= skip:
             break
         add(pending.pop(k)[0])
     if not all(x <= y for x, y in zip(lo, hi)):
