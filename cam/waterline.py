@@ -17,6 +17,7 @@ closed. Features narrower than ``sampling`` between two nodes of a fibre can be 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -482,6 +483,74 @@ def _chain(nb):
     return order, starts[: nl + 1]
 
 
+class _Slice(NamedTuple):
+    gx0: float
+    gy0: float
+    step: float
+    B: np.ndarray      # (mx, my) bool: the cutter touches at the node
+    C: np.ndarray      # (mx - 1, my - 1) bool: ... at the centre of a saddle cell
+    hid: np.ndarray    # (mx - 1, my) crossing id of each x edge, -1 for none
+    vid: np.ndarray    # (mx, my - 1) ... of each y edge
+    ei: np.ndarray     # (K,) lower node of each crossing's edge
+    ej: np.ndarray
+    edir: np.ndarray   # (K,) 0 along x, 1 along y
+    nh: int            # the first nh crossings are on x edges
+    P: np.ndarray      # (K, 2) crossing points (mm)
+
+
+def _slice(idx: MeshIndex, z: float, step: float, *, block: int | None = None) -> _Slice | None:
+    """Nodes and fibre crossings of the slice at tip height z; None when nothing touches.
+
+    ``block`` overrides the node block size (1: every node tested on its own).
+    """
+    R = idx.R
+    zq = z - tolerances.POINT
+    # only triangles reaching up to z can touch (a drop never exceeds a triangle's top);
+    # they are a prefix of the table, which is sorted highest first
+    k = int(np.searchsorted(-idx.T[:, _ZMAX], -zq, side="right"))
+    if k == 0:
+        return None
+    x0, x1 = idx.T[:k, _XMIN].min(), idx.T[:k, _XMAX].max()
+    y0, y1 = idx.T[:k, _YMIN].min(), idx.T[:k, _YMAX].max()
+    # one free node beyond the cutter's reach on every side closes every loop; the nodes
+    # stay on one lattice for all heights so the fibres of successive levels line up
+    ax, ay = idx.bbox[0] - R - 1.5 * step, idx.bbox[1] - R - 1.5 * step
+    gx0 = ax + math.floor((x0 - R - 1.5 * step - ax) / step) * step
+    gy0 = ay + math.floor((y0 - R - 1.5 * step - ay) / step) * step
+    mx = int(math.ceil((x1 + R + 1.5 * step - gx0) / step)) + 1
+    my = int(math.ceil((y1 + R + 1.5 * step - gy0) / step)) + 1
+    if mx * my > 50_000_000:
+        raise InvalidInput(f"waterline sampling {step:g} mm gives a {mx}x{my} grid; use a coarser one")
+    base = (idx.code, idx.R, idx.rc, idx.a, idx.cot, idx.H, idx.start, idx.items, idx.box,
+            idx.ox, idx.oy, idx.cell, idx.nx, idx.ny)
+    # blocks about 3/4 of the cutter radius on a side: mostly inside one triangle's contact set
+    blk = block if block is not None else max(1, min(6, int(0.75 * R / step)))
+    B = _nodes(idx.T, *base, gx0, gy0, step, mx, my, zq, blk)
+    if not B.any():
+        return None
+    # saddle cells are decided by their centre
+    C = np.zeros((mx - 1, my - 1), dtype=bool)
+    sad = (B[:-1, :-1] == B[1:, 1:]) & (B[1:, :-1] == B[:-1, 1:]) & (B[:-1, :-1] != B[1:, :-1])
+    si, sj = np.nonzero(sad)
+    if len(si):
+        C[si, sj] = _points(idx.T, *base, gx0 + (si + 0.5) * step, gy0 + (sj + 0.5) * step, zq)
+    hmask = B[:-1, :] != B[1:, :]
+    vmask = B[:, :-1] != B[:, 1:]
+    hi_, hj = np.nonzero(hmask)
+    vi, vj = np.nonzero(vmask)
+    nh, nv = len(hi_), len(vi)
+    hid = np.full((mx - 1, my), -1, dtype=np.int64)
+    vid = np.full((mx, my - 1), -1, dtype=np.int64)
+    hid[hi_, hj] = np.arange(nh)
+    vid[vi, vj] = nh + np.arange(nv)
+    ei = np.concatenate([hi_, vi]).astype(np.int64)
+    ej = np.concatenate([hj, vj]).astype(np.int64)
+    edir = np.concatenate([np.zeros(nh, np.int64), np.ones(nv, np.int64)])
+    iters = int(math.ceil(math.log2(step / 1e-10)))
+    P = _crossings(idx.T, *base, gx0, gy0, step, B, ei, ej, edir, zq, iters)
+    return _Slice(gx0, gy0, step, B, C, hid, vid, ei, ej, edir, nh, P)
+
+
 def waterline(triangles, cutter: Cutter, z: float, *, sampling: float = 0.5) -> list[np.ndarray]:
     """Closed CL loops of ``cutter`` with its tip at height ``z`` around a triangle mesh.
 
@@ -517,52 +586,12 @@ def waterline(triangles, cutter: Cutter, z: float, *, sampling: float = 0.5) -> 
         raise InvalidInput("the MeshIndex was built for a different cutter")
     if idx.n_triangles == 0 or z > idx.zmax + tolerances.POINT:
         return []
-    step = float(sampling)
-    R = idx.R
-    zq = z - tolerances.POINT
-    # only triangles reaching up to z can touch (a drop never exceeds a triangle's top);
-    # they are a prefix of the table, which is sorted highest first
-    k = int(np.searchsorted(-idx.T[:, _ZMAX], -zq, side="right"))
-    if k == 0:
+    sl = _slice(idx, z, float(sampling))
+    if sl is None:
         return []
-    x0, x1 = idx.T[:k, _XMIN].min(), idx.T[:k, _XMAX].max()
-    y0, y1 = idx.T[:k, _YMIN].min(), idx.T[:k, _YMAX].max()
-    # one free node beyond the cutter's reach on every side closes every loop; the nodes
-    # stay on one lattice for all heights so the fibres of successive levels line up
-    ax, ay = idx.bbox[0] - R - 1.5 * step, idx.bbox[1] - R - 1.5 * step
-    gx0 = ax + math.floor((x0 - R - 1.5 * step - ax) / step) * step
-    gy0 = ay + math.floor((y0 - R - 1.5 * step - ay) / step) * step
-    mx = int(math.ceil((x1 + R + 1.5 * step - gx0) / step)) + 1
-    my = int(math.ceil((y1 + R + 1.5 * step - gy0) / step)) + 1
-    if mx * my > 50_000_000:
-        raise InvalidInput(f"waterline sampling {step:g} mm gives a {mx}x{my} grid; use a coarser one")
-    base = (idx.code, idx.R, idx.rc, idx.a, idx.cot, idx.H, idx.start, idx.items, idx.box,
-            idx.ox, idx.oy, idx.cell, idx.nx, idx.ny)
-    # blocks about 3/4 of the cutter radius on a side: mostly inside one triangle's contact set
-    blk = max(1, min(6, int(0.75 * R / step)))
-    B = _nodes(idx.T, *base, gx0, gy0, step, mx, my, zq, blk)
-    if not B.any():
-        return []
-    # saddle cells are decided by their centre
-    C = np.zeros((mx - 1, my - 1), dtype=bool)
-    sad = (B[:-1, :-1] == B[1:, 1:]) & (B[1:, :-1] == B[:-1, 1:]) & (B[:-1, :-1] != B[1:, :-1])
-    si, sj = np.nonzero(sad)
-    if len(si):
-        C[si, sj] = _points(idx.T, *base, gx0 + (si + 0.5) * step, gy0 + (sj + 0.5) * step, zq)
-    hmask = B[:-1, :] != B[1:, :]
-    vmask = B[:, :-1] != B[:, 1:]
-    hi_, hj = np.nonzero(hmask)
-    vi, vj = np.nonzero(vmask)
-    nh, nv = len(hi_), len(vi)
-    hid = np.full((mx - 1, my), -1, dtype=np.int64)
-    vid = np.full((mx, my - 1), -1, dtype=np.int64)
-    hid[hi_, hj] = np.arange(nh)
-    vid[vi, vj] = nh + np.arange(nv)
-    ei = np.concatenate([hi_, vi]).astype(np.int64)
-    ej = np.concatenate([hj, vj]).astype(np.int64)
-    edir = np.concatenate([np.zeros(nh, np.int64), np.ones(nv, np.int64)])
-    iters = int(math.ceil(math.log2(step / 1e-10)))
-    P = _crossings(idx.T, *base, gx0, gy0, step, B, ei, ej, edir, zq, iters)
+    B, C, hid, vid, ei, ej, edir, P = sl.B, sl.C, sl.hid, sl.vid, sl.ei, sl.ej, sl.edir, sl.P
+    gx0, gy0, step = sl.gx0, sl.gy0, sl.step
+    nh, nv = sl.nh, len(ei) - sl.nh
     nb = _link(B, C, hid, vid, nh + nv)
     if np.any(nb < 0):  # cannot happen with a free border; a broken invariant, not bad input
         raise RuntimeError("waterline: open chain in the marching-squares graph")

@@ -10,7 +10,7 @@ import shapely
 from cam.cutters import Ball, Bull, Flat, Vee
 from cam.dropcutter import MeshIndex, drop_cutter
 from cam.errors import InvalidInput
-from cam.waterline import waterline
+from cam.waterline import _slice, waterline
 from meshes import box, sample_triangles, terrain, uv_sphere
 from ocl_oracle import OclMesh
 
@@ -182,3 +182,100 @@ def test_canary_opencamlib_waterline_at_a_horizontal_facet():
     tris = frame()
     ref, _ = OclMesh(tris).waterline(Ball(6), 8.0, sampling=0.25)
     assert len(ref) == 2  # outer and pocket loop, as ours (test_loop_count_at_degenerate_heights)
+
+
+# --------------------------------------------------------------------------- the exact fibre kernel
+@pytest.fixture(scope="module")
+def camera(corpus):
+    """The benchmark's 7k-triangle CAD part: thin walls, bosses, horizontal faces at 0/3/5/9/10/14/30."""
+    from exchange.mesh import tessellate
+    from exchange.read import read_shape
+
+    tris, _ = tessellate(read_shape(corpus / "openamr__PT1.00.00.032_Camera_upper_body.STEP").shape,
+                         linear=0.1)
+    return tris
+
+
+def _facet_heights(tris):
+    """Exact heights of the horizontal facets (as stored, float32 noise included)."""
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    n = np.cross(b - a, c - a)
+    flat = np.abs(n[:, 2]) >= (1 - 1e-9) * np.linalg.norm(n, axis=1)
+    z = tris[flat, 0, 2]
+    return [float(z[np.abs(z - v) < 1e-6].max()) for v in np.unique(np.round(z, 6))]
+
+
+def _slices(tris, cutter, zs, step):
+    idx = MeshIndex(tris, cutter)
+    for z in zs:
+        yield idx, z, _slice(idx, z, step)
+
+
+@pytest.mark.parametrize("cutter", CUTTERS, ids=str)
+def test_block_nodes_equal_node_by_node(cutter, camera):
+    # a node block is filled without testing its nodes when one triangle touches at its four
+    # corners; holes smaller (2 mm) and larger (10 mm) than the cutter sit inside such blocks
+    cases = [(frame(40, 2), [2.0, 8.0], 0.25), (frame(40, 10), [4.0, 8.0], 0.25),
+             (terrain(n=12, size=40.0), [-2.0, 1.0, 4.0], 0.3), (stepped(), [5.0, 12.0], 0.2),
+             (uv_sphere(nu=32, nv=16), [0.0, 5.0], 0.2),
+             (camera, [0.0, 5.0, 7.5, 14.0, 22.5, 30.0], 0.5)]
+    n_filled = 0
+    for tris, zs, step in cases:
+        for idx, z, sl in _slices(tris, cutter, zs, step):
+            one = _slice(idx, z, step, block=1)
+            assert (sl is None) == (one is None)
+            if sl is None:
+                continue
+            assert np.array_equal(sl.B, one.B), (z, step)
+            np.testing.assert_array_equal(sl.P, one.P)
+            n_filled += int(sl.B.sum())
+    assert n_filled > 10_000  # the blocks were exercised, not skipped
+
+
+@pytest.mark.parametrize("cutter", CUTTERS, ids=str)
+def test_crossing_is_the_first_contact_change(cutter, camera):
+    # each crossing is free, next to a touching tip position, and every position between the
+    # edge's touching node and it touches (the walk stops at the first change). "Next to" is
+    # 2e-7 mm: where the cutter's rim is tangent to the fibre the contact test itself decides
+    # by rounding, within ~sqrt(eps) R of the true end (the height error there is ~1e-15 mm).
+    zq_margin = 1e-9  # tolerances.POINT: what the nodes count as touching
+    gap = 2e-7
+    for tris, zs, step in [(camera, [3.0, 7.5, 22.5], 0.5), (terrain(n=12, size=40.0), [1.0], 0.3),
+                           (uv_sphere(nu=32, nv=16), [5.0], 0.2)]:
+        for idx, z, sl in _slices(tris, cutter, zs, step):
+            zq = z - zq_margin
+            a = np.column_stack([sl.gx0 + sl.ei * step, sl.gy0 + sl.ej * step])
+            b = a + np.where(sl.edir[:, None] == 0, [step, 0.0], [0.0, step])
+            tin = np.where(sl.B[sl.ei, sl.ej][:, None], a, b)
+            t = np.linalg.norm(sl.P - tin, axis=1)
+            assert np.all(t > 0) and np.all(t < step)
+            u = (sl.P - tin) / t[:, None]
+            dP = idx.drop(sl.P)
+            assert np.all(dP < zq + 1e-12), "crossing point cuts"  # free, to rounding
+            d_near = idx.drop(sl.P - np.minimum(gap, t)[:, None] * u)
+            assert np.all((d_near >= zq) | (dP >= zq - 1e-11)), "not tight"
+            s = np.linspace(0.0, 1.0, 24)[None, :, None] * (t - gap).clip(0)[:, None, None]
+            pts = tin[:, None, :] + s * u[:, None, :]
+            assert np.all(idx.drop(pts.reshape(-1, 2)) >= zq), "a gap before the crossing"
+
+
+@pytest.mark.parametrize("cutter", CUTTERS, ids=str)
+def test_real_part_at_its_horizontal_faces(cutter, camera):
+    # at a face's exact height the face counts as touched, as it does a hair lower
+    zs = [h for h in _facet_heights(camera) if 0.0 < h < 29.0]
+    assert len(zs) >= 4
+    idx = MeshIndex(camera, cutter)
+    for z in zs:
+        at = waterline(idx, cutter, z, sampling=0.5)
+        below = waterline(idx, cutter, z - 1e-6, sampling=0.5)
+        assert len(at) == len(below) >= 1, z
+        _check_loops(camera, cutter, at, z)
+        # 1e-6 lower the rounded profile rests sqrt(2 R 1e-6) mm further out at most (twice
+        # that allowed: the crossings move along the fibres, the chords between them follow)
+        shift = 2 * (math.sqrt(2 * cutter.radius * 1e-6) + 1e-6)
+        others = [shapely.Polygon(L[:, :2]) for L in below]
+        for p in (shapely.Polygon(L[:, :2]) for L in at):
+            q = min(others, key=p.hausdorff_distance)
+            # where a fibre runs nearly along the loop its crossing slides much further
+            assert p.hausdorff_distance(q) <= 0.05, z
+            assert abs(p.area - q.area) <= shift * max(p.length, q.length), z
