@@ -205,21 +205,20 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     ctol = min(tol, max(1e-9 * scale, 1e-12))
     bsegs, bowner = segments_of(list(base))
     bclosed = np.array([b.closed for b in base])
-    # a crossing clearly closer than |d| to the base lies inside a removed loop: it can only split
-    # slices that are dropped anyway, so it is left out (most crossings of dense input are such)
-    # likewise a raw segment that lies entirely that close (e.g. the collapsed offset of an arc
-    # smaller than |d|) takes no part in the search and yields no slice
+    # a part of the raw offset that is clearly closer than |d| to the base lies inside a removed
+    # loop: crossings there can only split slices that are dropped anyway. So a raw segment that
+    # lies entirely that close (e.g. the collapsed offset of an arc smaller than |d|) takes no part
+    # in the search and yields no slice, and of the others only a window is searched, without the
+    # parts at their ends that are that close to the base's vertices (most crossings of dense
+    # input are there)
     stop = ad - max(1e3 * ctol, 1e3 * eps)
-    # and so are the parts of a raw segment's ends near the base's vertices: only crossings
-    # within the remaining window are searched
     from cam.seg2d import dead_segments, offset_windows
 
     based = (bsegs, bowner, bclosed)
     alive = ~dead_segments(segs, gen, based, stop=stop, k=2)
     wlo, whi = offset_windows(segs, gen, based, stop=stop, alive=alive, k=2)
     alive &= wlo < whi
-    ii, jj, hits = all_intersections(segs, eps=eps, base=based, gen=gen, k=2, stop=stop, alive=alive,
-                                     window=(wlo, whi))
+    ii, jj, hits = all_intersections(segs, eps=eps, alive=alive, window=(wlo, whi))
 
     # split points per raw segment, sorted along it; both sides of a crossing share its point
     n = len(segs)

@@ -29,6 +29,8 @@ from cam.contour import Contour, arc_centres
 __all__ = ["Segments", "segments_of", "distance_to_segments", "self_intersections"]
 
 TWO_PI = 2.0 * math.pi
+CHUNK = 16
+CELLS = 2.0
 
 
 @dataclass(frozen=True)
@@ -314,6 +316,78 @@ def local_distance(points: np.ndarray, segs: Segments, owner: np.ndarray, gen: n
                            *segs.columns(), owner)
 
 
+@njit(cache=True)
+def _chunk_boxes(bb, size):
+    """Boxes (ceil(S / size), 4) of runs of ``size`` consecutive segments."""
+    n = bb.shape[0]
+    m = (n + size - 1) // size
+    out = np.empty((m, 4))
+    for c in range(m):
+        lo = c * size
+        hi = min(lo + size, n)
+        out[c, 0] = bb[lo, 0]
+        out[c, 1] = bb[lo, 1]
+        out[c, 2] = bb[lo, 2]
+        out[c, 3] = bb[lo, 3]
+        for i in range(lo + 1, hi):
+            out[c, 0] = min(out[c, 0], bb[i, 0])
+            out[c, 1] = min(out[c, 1], bb[i, 1])
+            out[c, 2] = max(out[c, 2], bb[i, 2])
+            out[c, 3] = max(out[c, 3], bb[i, 3])
+    return out
+
+
+@njit(cache=True)
+def _min_dist_chunks(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, cbb, size,
+                     counts, items, gx0, gy0, h, nx, ny, hint):
+    """Nearest distance from each query point to the segments (``inf`` beyond ``reach``), over a
+    grid of chunks (runs of ``size`` consecutive segments, boxes ``cbb``): a chunk whose box is
+    no nearer than the best distance so far is skipped whole. Same result as a segment grid."""
+    m = qx.shape[0]
+    out = np.full(m, np.inf)
+    stamp = np.full(cbb.shape[0], -1, dtype=np.int64)
+    n = len(x0)
+    for q in range(m):
+        px = qx[q]
+        py = qy[q]
+        best = reach
+        hq = hint[q]
+        if hq >= 0:
+            dh = _point_seg_dist(px, py, x0[hq], y0[hq], x1[hq], y1[hq], arc[hq], cx[hq], cy[hq],
+                                 r[hq], a0[hq], sw[hq])
+            if dh < best:
+                best = dh
+        ix0 = min(max(int((px - best - gx0) / h), 0), nx - 1)
+        ix1 = min(max(int((px + best - gx0) / h), 0), nx - 1)
+        iy0 = min(max(int((py - best - gy0) / h), 0), ny - 1)
+        iy1 = min(max(int((py + best - gy0) / h), 0), ny - 1)
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                c = ix * ny + iy
+                for kk in range(counts[c], counts[c + 1]):
+                    ch = items[kk]
+                    if stamp[ch] == q:
+                        continue
+                    stamp[ch] = q
+                    bx = max(cbb[ch, 0] - px, 0.0, px - cbb[ch, 2])
+                    by = max(cbb[ch, 1] - py, 0.0, py - cbb[ch, 3])
+                    if bx * bx + by * by >= best * best:
+                        continue
+                    for i in range(ch * size, min(ch * size + size, n)):
+                        bx = max(bb[i, 0] - px, 0.0, px - bb[i, 2])
+                        by = max(bb[i, 1] - py, 0.0, py - bb[i, 3])
+                        if bx * bx + by * by >= best * best:
+                            continue
+                        if arc[i] and abs(math.hypot(px - cx[i], py - cy[i]) - r[i]) >= best:
+                            continue
+                        d = _point_seg_dist(px, py, x0[i], y0[i], x1[i], y1[i], arc[i], cx[i], cy[i],
+                                            r[i], a0[i], sw[i])
+                        if d < best:
+                            best = d
+        out[q] = best if best < reach else np.inf
+    return out
+
+
 def distance_to_segments(points: np.ndarray, segs: Segments, *, reach: float | None = None,
                          hint: np.ndarray | None = None) -> np.ndarray:
     """Distance (K,) from each point (K, 2) to the nearest segment of ``segs`` (mm).
@@ -335,13 +409,20 @@ def distance_to_segments(points: np.ndarray, segs: Segments, *, reach: float | N
     if reach is None:
         allbb = np.vstack([bb[:, :2], bb[:, 2:], pts]) if len(pts) else bb[:, :2]
         reach = float(np.hypot(*(allbb.max(axis=0) - allbb.min(axis=0)))) + 1.0
-    gx0, gy0, h, nx, ny = _grid_params(bb, reach / 8.0)
-    counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
     if hint is None:
         hint = np.full(len(pts), -1, dtype=np.int64)
     hint = np.ascontiguousarray(hint, dtype=np.int64)
-    return _min_dist_grid(pts[:, 0].copy(), pts[:, 1].copy(), float(reach), *segs.columns(), bb,
-                          counts, items, gx0, gy0, h, nx, ny, hint)
+    if len(segs) < 4 * CHUNK:
+        gx0, gy0, h, nx, ny = _grid_params(bb, reach / 8.0)
+        counts, items = _build_grid(bb, gx0, gy0, h, nx, ny)
+        return _min_dist_grid(pts[:, 0].copy(), pts[:, 1].copy(), float(reach), *segs.columns(), bb,
+                              counts, items, gx0, gy0, h, nx, ny, hint)
+    # runs of consecutive segments (contour order) are compact: most candidates go by chunk
+    cbb = _chunk_boxes(bb, CHUNK)
+    gx0, gy0, h, nx, ny = _grid_params(cbb, reach / CELLS)
+    counts, items = _build_grid(cbb, gx0, gy0, h, nx, ny)
+    return _min_dist_chunks(pts[:, 0].copy(), pts[:, 1].copy(), float(reach), *segs.columns(), bb, cbb,
+                            CHUNK, counts, items, gx0, gy0, h, nx, ny, hint)
 
 
 @njit(cache=True)
