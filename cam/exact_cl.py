@@ -18,8 +18,14 @@ Method, vectorised over all queries:
    to a point inside the face's trimming boundary (even-odd rule over the sampled pcurves);
 3. where it does not, the face's boundary edges within reach: the best of dense samples along
    each edge (vertices included), refined by golden-section search between its neighbours;
-4. the CL is the largest of those values; it is never put below the mesh answer less the
-   chord error (counted in :attr:`ExactCL.stats` when that guard acts).
+4. the CL is the largest of those values. A mesh that strays ``chord`` from its faces along
+   the normal moves a resting ball by ``chord / nz`` vertically (``nz`` of the contact normal);
+   an answer further below the mesh one than that (with a 25 % margin over the measured
+   deviation, :func:`mesh_deviation`) means the refinement lost the contact, and the mesh
+   answer is kept (counted in :attr:`ExactCL.stats` as ``guard``).
+
+Steps 2-4 are compiled (:mod:`cam.exact_jit`) for planes, cylinders, cones, spheres, tori and
+B-spline faces; other faces use the numpy Newton of :func:`solve_face`.
 
 Heights returned by :meth:`ExactCL.drop` are tip heights (centre - R), OpenCAMLib's convention,
 like :meth:`cam.dropcutter.MeshIndex.drop`, so :func:`cam.finishing.finish` takes either.
@@ -28,14 +34,15 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from cam.cutters import Ball, Cutter
 from cam.dropcutter import MeshIndex, _bound, _cell_of, _triangle
 from cam.errors import InvalidInput
+from cam import exact_jit as jit
 from cam.surfaces import Surface
 
 __all__ = ["ExactPart", "ExactCL", "Contact", "FACE", "EDGE", "MESH"]
@@ -50,6 +57,8 @@ _K = 8
 _RESIDUAL = 1e-10
 _NEWTON_STEPS = 30
 _GOLDEN_STEPS = 48
+#: margin of the mesh-answer guard over the measured mesh deviation
+_GUARD = 1.25
 
 
 @dataclass
@@ -164,81 +173,101 @@ def _closest_bary(ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz):
 
 
 @njit(cache=True)
-def _candidates(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT,
-                xy, delta, floor):
+def _cand_one(i, code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT,
+              xy, delta, best_out, fo, zo, uvo, po):
+    x = xy[i, 0]
+    y = xy[i, 1]
+    c = _cell_of(x, y, ox, oy, cs, nx, ny)
+    if c < 0:
+        return
+    tj = np.full(_K, -1, dtype=np.int64)
+    best = -np.inf
+    m = 0
+    for k in range(start[c], start[c + 1]):
+        if box[k, 0] <= best - delta:
+            break  # highest first: nothing further down comes within delta
+        if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
+            continue
+        if _bound(code, R, rc, a, cot, box, k, x, y) <= best - delta:
+            continue
+        j = items[k]
+        zt = _triangle(code, R, rc, a, cot, H, T, j, x, y)
+        if zt == -np.inf:
+            continue
+        if zt > best:
+            best = zt
+        if zt < best - delta:
+            continue
+        f = faceT[j]
+        pos = -1
+        for q in range(m):
+            if fo[i, q] == f:
+                pos = q
+                break
+        if pos >= 0:
+            if zt > zo[i, pos]:
+                zo[i, pos] = zt
+                tj[pos] = j
+        elif m < _K:
+            fo[i, m] = f
+            zo[i, m] = zt
+            tj[m] = j
+            m += 1
+        else:
+            lo = 0
+            for q in range(1, m):
+                if zo[i, q] < zo[i, lo]:
+                    lo = q
+            if zt > zo[i, lo]:
+                fo[i, lo] = f
+                zo[i, lo] = zt
+                tj[lo] = j
+    best_out[i] = best
+    for q in range(m):
+        if zo[i, q] < best - delta:
+            fo[i, q] = -1
+            continue
+        j = tj[q]
+        l0, l1, l2 = _closest_bary(T[j, 0], T[j, 1], T[j, 2], T[j, 3], T[j, 4], T[j, 5],
+                                   T[j, 6], T[j, 7], T[j, 8], x, y, zo[i, q] + R)
+        for d in range(3):
+            po[i, q, d] = l0 * T[j, d] + l1 * T[j, 3 + d] + l2 * T[j, 6 + d]
+        for d in range(2):
+            uvo[i, q, d] = l0 * uvT[j, 0, d] + l1 * uvT[j, 1, d] + l2 * uvT[j, 2, d]
+
+
+@njit(cache=True, parallel=True)
+def _cand_parallel(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT,
+                   xy, delta, best_out, fo, zo, uvo, po):
+    for i in prange(xy.shape[0]):
+        _cand_one(i, code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT,
+                  xy, delta, best_out, fo, zo, uvo, po)
+
+
+@njit(cache=True)
+def _cand_serial(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT,
+                 xy, delta, best_out, fo, zo, uvo, po):
+    for i in range(xy.shape[0]):
+        _cand_one(i, code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT,
+                  xy, delta, best_out, fo, zo, uvo, po)
+
+
+def _candidates(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT, xy, delta):
     """Per query: mesh tip height and up to _K faces whose best triangle is within ``delta``.
 
-    Returns best (N,), face (N, K) (-1 unused), zt (N, K) tip heights, uv (N, K, 2) and the
-    contact point (N, K, 3) of each face's best triangle.
+    Returns best (N,) (-inf off the mesh), face (N, K) (-1 unused), zt (N, K) tip heights,
+    uv (N, K, 2) and the contact point (N, K, 3) of each face's best triangle.
     """
     n = xy.shape[0]
-    best_out = np.full(n, floor)
+    best = np.full(n, -np.inf)
     fo = np.full((n, _K), -1, dtype=np.int64)
     zo = np.full((n, _K), -np.inf)
     uvo = np.full((n, _K, 2), np.nan)
     po = np.full((n, _K, 3), np.nan)
-    tj = np.full(_K, -1, dtype=np.int64)
-    for i in range(n):
-        x = xy[i, 0]
-        y = xy[i, 1]
-        c = _cell_of(x, y, ox, oy, cs, nx, ny)
-        if c < 0:
-            continue
-        best = -np.inf
-        m = 0
-        for k in range(start[c], start[c + 1]):
-            if box[k, 0] <= best - delta:
-                break
-            if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
-                continue
-            if _bound(code, R, rc, a, cot, box, k, x, y) <= best - delta:
-                continue
-            j = items[k]
-            zt = _triangle(code, R, rc, a, cot, H, T, j, x, y)
-            if zt == -np.inf:
-                continue
-            if zt > best:
-                best = zt
-            if zt < best - delta:
-                continue
-            f = faceT[j]
-            pos = -1
-            for q in range(m):
-                if fo[i, q] == f:
-                    pos = q
-                    break
-            if pos >= 0:
-                if zt > zo[i, pos]:
-                    zo[i, pos] = zt
-                    tj[pos] = j
-            elif m < _K:
-                fo[i, m] = f
-                zo[i, m] = zt
-                tj[m] = j
-                m += 1
-            else:
-                lo = 0
-                for q in range(1, m):
-                    if zo[i, q] < zo[i, lo]:
-                        lo = q
-                if zt > zo[i, lo]:
-                    fo[i, lo] = f
-                    zo[i, lo] = zt
-                    tj[lo] = j
-        if best > floor:
-            best_out[i] = best
-        for q in range(m):
-            if zo[i, q] < best - delta:
-                fo[i, q] = -1
-                continue
-            j = tj[q]
-            l0, l1, l2 = _closest_bary(T[j, 0], T[j, 1], T[j, 2], T[j, 3], T[j, 4], T[j, 5],
-                                       T[j, 6], T[j, 7], T[j, 8], x, y, zo[i, q] + R)
-            for d in range(3):
-                po[i, q, d] = l0 * T[j, d] + l1 * T[j, 3 + d] + l2 * T[j, 6 + d]
-            for d in range(2):
-                uvo[i, q, d] = l0 * uvT[j, 0, d] + l1 * uvT[j, 1, d] + l2 * uvT[j, 2, d]
-    return best_out, fo, zo, uvo, po
+    kernel = _cand_parallel if n >= jit.PARALLEL_MIN else _cand_serial
+    kernel(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT, xy, float(delta),
+           best, fo, zo, uvo, po)
+    return best, fo, zo, uvo, po
 
 
 @njit(cache=True)
@@ -346,88 +375,6 @@ def solve_face(s: Surface, q, u, v, R: float, *, steps: int = _NEWTON_STEPS):
     return zc, u, v, S
 
 
-# ----------------------------------------------------------------------------- edge solve
-def _ball_height(P, q, R):
-    """p.z + sqrt(R² - d²) for d <= R; continued beyond the disc by a steep descent."""
-    d2 = (P[..., 0] - q[..., 0]) ** 2 + (P[..., 1] - q[..., 1]) ** 2
-    inside = d2 <= R * R
-    out = P[..., 2] + np.sqrt(np.maximum(R * R - d2, 0.0))
-    return np.where(inside, out, P[..., 2] - 1e3 * (np.sqrt(d2) - R)), inside
-
-
-@dataclass
-class _EdgeSamples:
-    curve: object
-    t: np.ndarray
-    P: np.ndarray
-    lo: np.ndarray = field(default=None)
-    hi: np.ndarray = field(default=None)
-
-
-def _edge_samples(curve, R: float) -> _EdgeSamples:
-    a, b = curve.domain
-    t = np.linspace(a, b, 257)
-    P = curve.evaluate(t)
-    L = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
-    n = int(min(max(math.ceil(L / (R / 16.0)), 16), 8192)) + 1
-    if n != len(t):
-        t = np.linspace(a, b, n)
-        P = curve.evaluate(t)
-    return _EdgeSamples(curve, t, P, P.min(axis=0), P.max(axis=0))
-
-
-def solve_edge(es: _EdgeSamples, q, R: float):
-    """Highest ball centre (K,) over one edge for ball centres above ``q`` (K, 2); nan if out of reach.
-
-    Returns ``(zc, point)``: the height and the contact point on the edge (K, 3).
-    """
-    K = len(q)
-    zc = np.full(K, np.nan)
-    pt = np.full((K, 3), np.nan)
-    if K == 0:
-        return zc, pt
-    f, inside = _ball_height(es.P[None, :, :], q[:, None, :], R)   # (K, n)
-    f = np.where(inside, f, -np.inf)
-    kbest = np.argmax(f, axis=1)
-    fbest = f[np.arange(K), kbest]
-    hit = np.isfinite(fbest)
-    if not hit.any():
-        return zc, pt
-    ih = np.flatnonzero(hit)
-    n = len(es.t)
-    kb = kbest[ih]
-    a = es.t[np.maximum(kb - 1, 0)].copy()
-    b = es.t[np.minimum(kb + 1, n - 1)].copy()
-    qq = q[ih]
-    g = (math.sqrt(5.0) - 1.0) / 2.0
-    x1 = b - g * (b - a)
-    x2 = a + g * (b - a)
-    f1 = _ball_height(es.curve.evaluate(x1), qq, R)[0]
-    f2 = _ball_height(es.curve.evaluate(x2), qq, R)[0]
-    for _ in range(_GOLDEN_STEPS):
-        left = f1 >= f2
-        # keep [a, x2] where f1 is the better one, else [x1, b]
-        b = np.where(left, x2, b)
-        a = np.where(left, a, x1)
-        nx1 = np.where(left, b - g * (b - a), x2)
-        nx2 = np.where(left, x1, a + g * (b - a))
-        f2n = np.where(left, f1, np.nan)
-        f1n = np.where(left, np.nan, f2)
-        new = np.where(left, nx1, nx2)
-        fnew = _ball_height(es.curve.evaluate(new), qq, R)[0]
-        f1 = np.where(left, fnew, f1n)
-        f2 = np.where(left, f2n, fnew)
-        x1, x2 = nx1, nx2
-    tm = np.where(f1 >= f2, x1, x2)
-    Pm = es.curve.evaluate(tm)
-    fm, inm = _ball_height(Pm, qq, R)
-    Pk = es.P[kb]
-    use = inm & (fm >= fbest[ih])
-    zc[ih] = np.where(use, fm, fbest[ih])
-    pt[ih] = np.where(use[:, None], Pm, Pk)
-    return zc, pt
-
-
 # ----------------------------------------------------------------------------- the CL object
 class ExactCL:
     """Ball-centre CL heights on an exact part, queried like :class:`cam.dropcutter.MeshIndex`.
@@ -448,7 +395,7 @@ class ExactCL:
         The mesh drop-cutter used to find contacts.
     stats : dict
         Counters over all queries so far: ``queries``, ``face``, ``edge``, ``mesh`` (contact
-        kinds) and ``guard`` (answers lifted to the mesh answer less the chord error).
+        kinds) and ``guard`` (answers put back to the mesh answer, see the module notes).
     """
 
     def __init__(self, part: ExactPart, cutter: Cutter):
@@ -463,21 +410,15 @@ class ExactCL:
         self.bbox = self.index.bbox
         self.zmin, self.zmax = self.index.zmin, self.index.zmax
         self.n_triangles = self.index.n_triangles
-        self.delta = 2.0 * part.chord + 1e-6
         # rows of the index's sorted triangle table -> the part's triangles
         order = _match_rows(self.index.T[:, :9], part.triangles.reshape(-1, 9))
         self._faceT = np.ascontiguousarray(part.face_index[order].astype(np.int64))
         self._uvT = np.ascontiguousarray(part.uv[order])
-        self._edges = {}
+        self.chord = max(part.chord, mesh_deviation(part))
+        self.delta = 2.0 * self.chord + 1e-6
+        self._faces = jit.pack_faces(part.surfaces, part.trims, part.face_edges)
+        self._edges = jit.pack_edges(part.edges, self.R)
         self.stats = {"queries": 0, "face": 0, "edge": 0, "mesh": 0, "guard": 0}
-
-    def _edge(self, e):
-        es = self._edges.get(e)
-        if es is None:
-            curve = self.part.edges[e]
-            es = _edge_samples(curve, self.R) if curve is not None else False
-            self._edges[e] = es
-        return es
 
     def drop(self, xy, *, floor: float = -np.inf) -> np.ndarray:
         """Tip heights (N,) of the ball at ``xy`` ((N, 2) mm) on the exact part; ``floor`` off it."""
@@ -497,7 +438,7 @@ class ExactCL:
                            np.full((n, 3), np.nan))
         best, fo, zo, uvo, po = _candidates(idx.code, R, idx.rc, idx.a, idx.cot, idx.H, idx.T, idx.start,
                                             idx.items, idx.box, idx.ox, idx.oy, idx.cell, idx.nx, idx.ny,
-                                            self._faceT, self._uvT, xy, self.delta, -np.inf)
+                                            self._faceT, self._uvT, xy, self.delta)
         hit = np.isfinite(best)
         zc = np.full(n, -np.inf)
         kind = np.full(n, MESH)
@@ -505,9 +446,37 @@ class ExactCL:
         uu = np.full(n, np.nan)
         vv = np.full(n, np.nan)
         pt = np.full((n, 3), np.nan)
-        qi, slot = np.nonzero(fo >= 0)
+        status = np.full(fo.shape, -1, dtype=np.int64)
+        FI, FF, FP, H, KN, TR, FE = self._faces
+        EI, EF, EH, EK, ET, EP = self._edges
+        jit.refine(xy, R, fo, uvo, FI, FF, FP, H, KN, TR, FE, EI, EF, EH, EK, ET, EP, _NEWTON_STEPS,
+                   _GOLDEN_STEPS, _RESIDUAL * max(1.0, R), zc, kind, face, uu, vv, pt, status)
+        qi, slot = np.nonzero(status == jit.NOT_COMPILED)
+        if len(qi):
+            self._numpy_faces(xy, qi, slot, fo, uvo, zc, kind, face, uu, vv, pt)
+        mesh_c = best + R
+        # a mesh off its surface by `chord` along the normal moves a resting ball by chord / nz
+        # vertically; the guard only catches a refinement that lost the contact altogether
+        with np.errstate(invalid="ignore"):
+            nz = np.clip((zc - pt[:, 2]) / R, 0.01, 1.0)
+        low = hit & ~(zc >= mesh_c - _GUARD * self.chord / np.where(np.isfinite(nz), nz, 1.0))
+        self.stats["guard"] += int((low & np.isfinite(zc)).sum())
+        zc = np.where(low, mesh_c, zc)
+        kind[low] = MESH
+        z = np.where(hit, zc - R, float(floor))
+        z = np.maximum(z, float(floor))
+        kind[~hit] = MESH
+        self.stats["queries"] += n
+        for nm, k in (("face", FACE), ("edge", EDGE)):
+            self.stats[nm] += int((kind == k).sum())
+        self.stats["mesh"] += int((kind == MESH).sum())
+        return Contact(z, kind, face, uu, vv, pt)
+
+    def _numpy_faces(self, xy, qi, slot, fo, uvo, zc, kind, face, uu, vv, pt):
+        """Faces the compiled solver does not know (revolution, extrusion...): numpy Newton."""
+        R = self.R
         fidx = fo[qi, slot]
-        edge_q, edge_f = [], []
+        fail_q, fail_f = [], []
         for f in np.unique(fidx):
             sel = np.flatnonzero(fidx == f)
             s = self.part.surfaces[f]
@@ -522,67 +491,20 @@ class ExactCL:
                 ok[ok] = _inside_trim(np.ascontiguousarray(u_f[ok]), np.ascontiguousarray(v_f[ok]),
                                       self.part.trims[f])
             better = ok & (z_f > zc[q_i])
-            # several slots of one query never share a face, so q_i[better] has no repeats
-            qb = q_i[better]
+            qb = q_i[better]   # one slot per face and query: no repeats
             zc[qb] = z_f[better]
             kind[qb] = FACE
             face[qb] = f
             uu[qb] = u_f[better]
             vv[qb] = v_f[better]
             pt[qb] = S_f[better]
-            edge_q.append(q_i[~ok])
-            edge_f.append(np.full(int((~ok).sum()), f))
-        if edge_q:
-            self._edge_pass(xy, np.concatenate(edge_q), np.concatenate(edge_f), zc, kind, face, uu, vv, pt)
-        mesh_c = best + R
-        low = hit & (zc < mesh_c - self.part.chord)
-        self.stats["guard"] += int((low & np.isfinite(zc)).sum())
-        zc = np.where(low, mesh_c, zc)
-        kind[low] = MESH
-        z = np.where(hit, zc - R, float(floor))
-        z = np.maximum(z, float(floor))
-        kind[~hit] = MESH
-        self.stats["queries"] += n
-        for nm, k in (("face", FACE), ("edge", EDGE)):
-            self.stats[nm] += int((kind == k).sum())
-        self.stats["mesh"] += int((kind == MESH).sum())
-        return Contact(z, kind, face, uu, vv, pt)
-
-    def _edge_pass(self, xy, q, f, zc, kind, face, uu, vv, pt):
-        R = self.R
-        pairs_q, pairs_e = [], []
-        for fi in np.unique(f):
-            qs = np.unique(q[f == fi])
-            for e in self.part.face_edges[fi]:
-                pairs_q.append(qs)
-                pairs_e.append(np.full(len(qs), e))
-        if not pairs_q:
-            return
-        pq = np.concatenate(pairs_q)
-        pe = np.concatenate(pairs_e)
-        # one (query, edge) pair once, even when both faces of the edge asked for it
-        key = np.unique(pe * (len(xy) + 1) + pq)
-        pe, pq = key // (len(xy) + 1), key % (len(xy) + 1)
-        for e in np.unique(pe):
-            es = self._edge(int(e))
-            if es is False:
-                continue
-            qs = pq[pe == e]
-            Q = xy[qs]
-            near = ((Q[:, 0] >= es.lo[0] - R) & (Q[:, 0] <= es.hi[0] + R) &
-                    (Q[:, 1] >= es.lo[1] - R) & (Q[:, 1] <= es.hi[1] + R))
-            qs, Q = qs[near], Q[near]
-            if len(qs) == 0:
-                continue
-            z_e, p_e = solve_edge(es, Q, R)
-            better = np.isfinite(z_e) & (z_e > zc[qs])
-            qb = qs[better]
-            zc[qb] = z_e[better]
-            kind[qb] = EDGE
-            face[qb] = -1
-            uu[qb] = np.nan
-            vv[qb] = np.nan
-            pt[qb] = p_e[better]
+            fail_q.append(q_i[~ok])
+            fail_f.append(np.full(int((~ok).sum()), f))
+        if fail_q:
+            FI, _, _, _, _, _, FE = self._faces
+            EI, EF, EH, EK, ET, EP = self._edges
+            jit.edges_for(xy, R, np.concatenate(fail_q).astype(np.int64), np.concatenate(fail_f).astype(np.int64),
+                          FI, FE, EI, EF, EH, EK, ET, EP, _GOLDEN_STEPS, zc, kind, face, uu, vv, pt)
 
 
 def _match_rows(A, B):
@@ -639,3 +561,29 @@ def section_curvature(s: Surface, u, v, along):
     k = -kn / np.where(reg, cos, 1.0)
     slope = -np.einsum("kd,d->k", N, across) / np.where(reg, N[:, 2], 1.0)
     return np.where(reg, k, 0.0), np.where(reg, slope, 0.0), reg
+
+
+def mesh_deviation(part: ExactPart) -> float:
+    """Largest distance (mm) between the triangulation and its faces, probed at each triangle's
+    centroid and edge midpoints along the face normal (where a chord strays farthest); OCCT's linear deflection is a
+    target, and the measured value can exceed it by some 10 %."""
+    worst = 0.0
+    W = np.array([[1 / 3, 1 / 3, 1 / 3], [0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.5, 0.0, 0.5]])
+    for f, s in enumerate(part.surfaces):
+        if s is None:
+            continue
+        sel = np.flatnonzero(part.face_index == f)
+        if len(sel) == 0:
+            continue
+        uv = np.einsum("pk,tkd->tpd", W, part.uv[sel]).reshape(-1, 2)
+        xyz = np.einsum("pk,tkd->tpd", W, part.triangles[sel]).reshape(-1, 3)
+        ok = np.all(np.isfinite(uv), axis=1)
+        if not ok.any():
+            continue
+        u0, u1, v0, v1 = s.domain
+        u = np.clip(uv[ok, 0], u0, u1)
+        v = np.clip(uv[ok, 1], v0, v1)
+        # the normal component: the tangential one only says the (u, v) midpoint moved along
+        d = np.abs(np.einsum("kd,kd->k", s.evaluate(u, v) - xyz[ok], s.normals(u, v)))
+        worst = max(worst, float(d.max()))
+    return worst

@@ -347,7 +347,7 @@ def _waterlines(idx, em: _Emitter, *, stepdown, sampling, progress, lo=0.0, hi=1
 def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdown=None,
            angle: float = 0.0, feed: float = 1000.0, plunge: float = 300.0, rpm: float = 10000,
            safe_z=None, tolerance: float = 0.01, region=None, pattern="zigzag", progress=None,
-           steep_angle: float = 45.0, sampling=None, tool: int = 1) -> Toolpath:
+           steep_angle: float = 45.0, sampling=None, tool: int = 1, exact=None) -> Toolpath:
     """A 3D finishing tool path over a triangle mesh.
 
     Parameters
@@ -384,6 +384,13 @@ def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdo
         Waterline fibre spacing (mm); default ``max(tolerance * 20, diameter / 40)``.
     tool : int
         Tool number recorded on the moves.
+    exact : ExactPart or ExactCL, optional
+        The part's exact B-rep (:mod:`cam.exact_cl`, built by :func:`exchange.brep_cl.exact_part`).
+        With a ball cutter, ``raster`` and ``scallop`` then put the ball centre at exactly R from
+        the exact faces, edges and vertices instead of the mesh, and the scallop stepover takes
+        the exact curvature across the pass where the ball rests inside a face. ``triangles``
+        may then be None (the exact part's own triangulation is used). Waterline passes (and
+        the waterline half of ``steep-shallow``) stay on the mesh.
 
     Returns
     -------
@@ -395,7 +402,8 @@ def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdo
     ------
     InvalidInput
         Unknown op or pattern (the valid names are listed), non-positive sizes or feeds,
-        ``scallop`` with a cutter that is not a ball, ``safe_z`` below the top of the mesh.
+        ``scallop`` with a cutter that is not a ball, ``safe_z`` below the top of the mesh,
+        ``exact`` with a cutter that is not a ball or an object that is no exact part.
     """
     op = _enum(FinishOp, op, "finishing operation")
     pattern = _enum(Pattern, pattern, "raster pattern")
@@ -420,9 +428,17 @@ def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdo
         raise InvalidInput(f"scallop finishing needs a ball cutter, got {cutter.spec()}")
     if stepover is not None and stepover > cutter.diameter:
         raise InvalidInput(f"stepover {stepover:g} mm exceeds the cutter diameter {cutter.diameter:g} mm")
-    idx = triangles if isinstance(triangles, MeshIndex) else MeshIndex(triangles, cutter)
+    cl = _exact_cl(exact, cutter)
+    if cl is not None:
+        idx = cl.index
+    else:
+        if triangles is None:
+            raise InvalidInput("finishing needs a triangle mesh (or an exact part)")
+        idx = triangles if isinstance(triangles, MeshIndex) else MeshIndex(triangles, cutter)
     if idx.cutter != cutter:
         raise InvalidInput("the MeshIndex was built for a different cutter")
+    # raster and scallop passes sample the CL surface through `surf`: the exact one when given
+    surf = cl if cl is not None else idx
     poly = _region_polygon(region)
     R = cutter.radius
     if stepover is None:
@@ -444,19 +460,19 @@ def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdo
     b.begin_op(f"finish-{op.value}")
     if idx.n_triangles == 0:
         return b.build()
-    sampler = _Pass(idx, tolerance, poly)
-    em = _Emitter(idx, b, feed=feed, plunge=plunge, safe_z=safe_z,
+    sampler = _Pass(surf, tolerance, poly)
+    em = _Emitter(surf, b, feed=feed, plunge=plunge, safe_z=safe_z,
                   link_max=2.0 * stepover + 1e-9, sampler=sampler)
     if op is FinishOp.RASTER:
-        _raster(idx, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress)
+        _raster(surf, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress)
     elif op is FinishOp.WATERLINE:
         _waterlines(idx, em, stepdown=stepdown, sampling=sampling, progress=progress,
                     keep=_region_keep(poly))
     elif op is FinishOp.STEEP_SHALLOW:
         steep = math.tan(math.radians(steep_angle))
         h = max(0.05, tolerance)
-        _raster(idx, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress,
-                hi=0.5, keep=_slope_keep(idx, h, steep, shallow=True))
+        _raster(surf, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress,
+                hi=0.5, keep=_slope_keep(surf, h, steep, shallow=True))
         em.link_max = 0.0
         _waterlines(idx, em, stepdown=stepdown, sampling=sampling, progress=progress, lo=0.5,
                     keep=_slope_keep(idx, h, steep, shallow=False, poly=poly))
@@ -464,8 +480,10 @@ def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdo
         target = scallop if scallop is not None else 0.01
         if target >= R:
             raise InvalidInput(f"scallop height {target:g} mm must be below the ball radius {R:g} mm")
-        _raster(idx, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress,
-                spacing=_scallop_spacing(idx, R, target, angle, tolerance))
+        spacing = (_scallop_spacing(idx, R, target, angle, tolerance) if cl is None else
+                   _exact_scallop_spacing(cl, R, target, angle, tolerance))
+        _raster(surf, em, sampler, stepover=stepover, angle=angle, pattern=pattern, progress=progress,
+                spacing=spacing)
     if progress is not None:
         progress(1.0, "done")
     return b.build()
@@ -537,4 +555,95 @@ def _scallop_spacing(idx, R, target, angle, tol):
                 scale = rho_off[i] / (rho_off[i] + R)
             step[i] = s * scale / math.sqrt(1.0 + d1[i] * d1[i])
         return float(max(min(step.min(), s_flat), 1e-3))
+    return spacing
+
+
+def _exact_cl(exact, cutter):
+    """The ExactCL for ``exact`` (an ExactPart or an ExactCL built for this cutter), or None."""
+    if exact is None:
+        return None
+    from cam.exact_cl import ExactCL, ExactPart
+
+    if not isinstance(cutter, Ball):
+        raise InvalidInput(f"exact CL heights need a ball cutter, got {cutter.spec()}")
+    if isinstance(exact, ExactCL):
+        if exact.cutter != cutter:
+            raise InvalidInput("the ExactCL was built for a different cutter")
+        return exact
+    if isinstance(exact, ExactPart):
+        return ExactCL(exact, cutter)
+    raise InvalidInput(f"exact must be an ExactPart or ExactCL, got {type(exact).__name__}")
+
+
+def _step_across(kappa, d1, R, target, s_flat):
+    """Horizontal spacing to the next pass from the signed surface curvature across the pass.
+
+    ``kappa`` > 0 convex, < 0 concave (1/mm); ``d1`` the CL slope across the pass. The stepover
+    along the surface (:func:`cam.scallop.stepover_for_cusp`) becomes an arc of the ball-centre
+    curve (radius rho + R convex, rho - R concave) and then a horizontal distance.
+    """
+    if abs(kappa) < 1e-9:
+        s, scale = s_flat, 1.0
+    elif kappa > 0:
+        rho = 1.0 / kappa
+        s = _scallop.stepover_for_cusp(R, target, curvature=kappa)
+        scale = (rho + R) / rho
+    else:
+        # a ball resting inside a face fits its concave radius; rounding can put it a hair below
+        rho = max(-1.0 / kappa, R * (1.0 + 1e-9))
+        s = _scallop.stepover_for_cusp(R, target, curvature=-1.0 / rho)
+        scale = (rho - R) / rho
+    return s * scale / math.sqrt(1.0 + d1 * d1)
+
+
+def _exact_scallop_spacing(cl, R, target, angle, tol):
+    """:func:`_scallop_spacing` on the exact part: where the ball rests inside a face, the slope
+    and curvature across the pass are the face's own (normal and Meusnier's section curvature);
+    elsewhere (on an edge, off the part) central differences of the exact CL heights."""
+    from cam.exact_cl import FACE, section_curvature
+
+    s_flat = _scallop.stepover_for_cusp(R, target)
+    a = math.radians(angle)
+    w = np.array([math.cos(a), math.sin(a)])
+    v = np.array([-math.sin(a), math.cos(a)])
+
+    def spacing(p0, p1, vcur):
+        L = float(np.hypot(*(p1 - p0)))
+        n = max(2, int(math.ceil(L / max(0.25 * R, 0.05))) + 1)
+        t = np.linspace(0, 1, n)
+        xy = np.ascontiguousarray(p0 + t[:, None] * (p1 - p0) + 0.5 * s_flat * v)
+        c = cl.contact(xy, floor=_NONE)
+        on = c.z > _NONE
+        if not on.any():
+            return s_flat
+        kappa = np.zeros(n)
+        d1 = np.zeros(n)
+        known = np.zeros(n, dtype=bool)
+        face_pts = np.flatnonzero(on & (c.kind == FACE))
+        for f in np.unique(c.face[face_pts]):
+            sel = face_pts[c.face[face_pts] == f]
+            k, sl, reg = section_curvature(cl.part.surfaces[f], c.u[sel], c.v[sel], w)
+            kappa[sel[reg]] = k[reg]
+            d1[sel[reg]] = sl[reg]
+            known[sel[reg]] = True
+        rest = np.flatnonzero(on & ~known)
+        if len(rest):
+            h = max(0.25 * s_flat, 10 * tol)
+            g1, g2, ok = _slopes(cl, np.ascontiguousarray(xy[rest]), h, v)
+            k_off = -g2 / (1.0 + g1 * g1) ** 1.5
+            for i, kk, s1, good in zip(rest, k_off, g1, ok):
+                if not good:
+                    continue
+                d1[i] = s1
+                if abs(kk) > 1e-9:
+                    rho_off = 1.0 / abs(kk)
+                    if kk > 0:  # convex offset curve: surface radius = offset radius - R
+                        kappa[i] = 1.0 / (rho_off - R) if rho_off - R > 1e-6 else 0.0
+                    else:
+                        kappa[i] = -1.0 / (rho_off + R)
+                known[i] = True
+        steps = [_step_across(kappa[i], d1[i], R, target, s_flat) for i in np.flatnonzero(known)]
+        if not steps:
+            return s_flat
+        return float(max(min(min(steps), s_flat), 1e-3))
     return spacing
