@@ -2,12 +2,26 @@
 
 At height ``z`` the cutter's tip may go wherever the drop-cutter height is below ``z``; the
 waterline is the boundary of the region where it is not, i.e. where the cutter with its
-tip at ``z`` touches or cuts the mesh. We look at that region along X and Y fibres ``sampling``
-mm apart (the grid lines), with an exact contact test per fibre node (the drop-cutter kernel
-with highest-first early exit: ``drop >= z``), find each change along a fibre to 1e-10 mm
-(regula falsi on the drop height, bisection across a silhouette), and join the crossings
-cell by cell (marching squares; a saddle cell is decided by its centre). The fibre crossings are exact CL points on the
+tip at ``z`` touches or cuts the mesh. We look at that region along X and Y fibres
+``sampling`` mm apart (the grid lines) and join the fibre crossings cell by cell (marching
+squares; a saddle cell is decided by its centre). The crossings are exact CL points on the
 waterline; between them the loop is straight.
+
+Both steps rest on one fact: the tip height of the cutter resting on a single triangle is a
+concave function of the tip's XY position (the maximum over the triangle of a jointly
+concave function; the four profiles are convex), so the positions where the cutter touches
+one triangle form a convex set.
+
+* Nodes: the exact contact test (the drop-cutter kernel, highest first with early exit) at
+  the grid nodes, except inside blocks (from 8 down to 1 times about R/step nodes on a side)
+  where one triangle touches at all four corners: by convexity it touches at every node
+  inside.
+* Crossings: along a fibre edge from its touching node, the candidate triangles (those of
+  the edge's cells that can reach ``z`` over it) are followed one contact interval at a time:
+  each interval ends either where the cutter's reach leaves the triangle (computed exactly:
+  the line against the triangle's vertex discs, edge strips and interior) or at the single
+  root of one triangle's concave height (Illinois regula falsi), and the walk stops at the
+  first point no candidate touches, to 1e-10 mm.
 
 Degenerate heights are not special: the contact test treats ``drop >= z - POINT`` as
 contact, so a slice through a ring of vertices or exactly at a horizontal facet sees one
@@ -173,9 +187,7 @@ def _reach_end(T, j, R, ax, ay, vx, vy):
         b = vx * wx + vy * wy
         disc = b * b - vv * (wx * wx + wy * wy - R2)
         if disc >= 0.0:
-            t = (-b + math.sqrt(disc)) / vv
-            if t > best:
-                best = t
+            best = max(best, (-b + math.sqrt(disc)) / vv)
         ex = qx - px
         ey = qy - py
         L = math.sqrt(ex * ex + ey * ey)
