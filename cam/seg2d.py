@@ -857,6 +857,11 @@ def _seg_dist_bound(px, py, x0, y0, x1, y1, arc, cx, cy, r, sw):
 
 
 @njit(cache=True)
+def _sq(dx, dy):
+    return dx * dx + dy * dy
+
+
+@njit(cache=True)
 def _dead_segments(x0, y0, x1, y1, arc, r, sw, gen, k, stop, bfirst, bcount, bclosed, bowner,
                    bx0, by0, bx1, by1, barc, bmx, bmy):
     """Segments (S,) bool that lie entirely closer than ``stop`` to one of the ``k`` base segments
@@ -896,7 +901,7 @@ def _dead_segments(x0, y0, x1, y1, arc, r, sw, gen, k, stop, bfirst, bcount, bcl
             for q in range(3):
                 qx = bx0[b] if q == 0 else (bmx[b] if q == 1 else bx1[b])
                 qy = by0[b] if q == 0 else (bmy[b] if q == 1 else by1[b])
-                if math.hypot(x0[i] - qx, y0[i] - qy) < lim and math.hypot(x1[i] - qx, y1[i] - qy) < lim:
+                if _sq(x0[i] - qx, y0[i] - qy) < lim * lim and _sq(x1[i] - qx, y1[i] - qy) < lim * lim:
                     dead[i] = True
                     break
             if dead[i]:
@@ -915,17 +920,82 @@ def _disc_cut(lo, hi, f1, f2):
 
 
 @njit(cache=True)
+def _disc_interval(qx, qy, stop, x0, y0, x1, y1, arc, cx, cy, ri, a0, sw, cuts, nc):
+    """Append to ``cuts`` the fraction intervals of a segment inside the disc (q, stop)."""
+    if arc:
+        dq = math.hypot(qx - cx, qy - cy)
+        if dq + ri < stop:
+            cuts[nc, 0] = -1.0
+            cuts[nc, 1] = 2.0
+            return nc + 1
+        if dq == 0.0 or dq >= ri + stop or dq <= ri - stop:
+            return nc
+        ca = (ri * ri + dq * dq - stop * stop) / (2.0 * ri * dq)
+        if ca >= 1.0:
+            return nc
+        al = math.pi if ca <= -1.0 else math.acos(ca)
+        phi = math.atan2(qy - cy, qx - cx)
+        asw = abs(sw)
+        delta = phi - a0 if sw >= 0 else a0 - phi
+        delta = delta % TWO_PI
+        h = al / asw
+        for w in range(-1, 2):
+            fm = (delta + w * TWO_PI) / asw
+            if fm + h > 0.0 and fm - h < 1.0:
+                cuts[nc, 0] = fm - h
+                cuts[nc, 1] = fm + h
+                nc += 1
+        return nc
+    dx = x1 - x0
+    dy = y1 - y0
+    aa = dx * dx + dy * dy
+    if aa == 0.0:
+        return nc
+    ex = x0 - qx
+    ey = y0 - qy
+    bq = dx * ex + dy * ey
+    cq = ex * ex + ey * ey - stop * stop
+    disc = bq * bq - aa * cq
+    if disc <= 0.0:
+        return nc
+    sq = math.sqrt(disc)
+    cuts[nc, 0] = (-bq - sq) / aa
+    cuts[nc, 1] = (-bq + sq) / aa
+    return nc + 1
+
+
+@njit(cache=True)
+def _chain_cuts(cuts, nc):
+    a = 0.0
+    z = 1.0
+    # cuts may chain (one disc covers the end of another): repeat until nothing moves
+    for _ in range(nc + 1):
+        a_prev = a
+        z_prev = z
+        for u in range(nc):
+            a, z = _disc_cut(a, z, cuts[u, 0], cuts[u, 1])
+        if a == a_prev and z == z_prev:
+            break
+    return a, z
+
+
+@njit(cache=True)
 def _windows(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, alive, gen, k, stop, bfirst, bcount, bclosed, bowner,
              bx0, by0, bx1, by1, barc, bmx, bmy):
     """Per segment, the window ``[lo, hi]`` (fractions) outside which it is surely closer than
-    ``stop`` to the base: the parts at its ends inside discs of radius ``stop`` about the end
-    points (and arc middles) of the ``k`` base segments on either side of its generator are cut
-    off. ``lo >= hi`` when the discs cover it all."""
+    ``stop`` to the base: the parts at its ends inside discs of radius ``stop`` about the
+    vertices (and arc middles) of the ``k`` base segments on either side of its generator are cut
+    off. ``lo >= hi`` when the discs cover it all. Only discs that hold an end of the segment, or
+    an end of its window after a first cut, are used: the window may be larger than it could be,
+    never smaller."""
     n = len(x0)
     lo = np.zeros(n)
     hi = np.ones(n)
-    cuts = np.empty((3 * 3 * (2 * k + 1), 2))
-    rr = stop * stop
+    nq = 2 * (2 * k + 1) + 1
+    qs = np.empty((nq, 2))
+    used = np.zeros(nq, dtype=np.bool_)
+    cuts = np.empty((3 * nq, 2))
+    ss = stop * stop
     for i in range(n):
         if not alive[i]:
             continue
@@ -933,70 +1003,65 @@ def _windows(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, alive, gen, k, stop, bfirst
         c = bowner[g]
         f = bfirst[c]
         m = bcount[c]
+        # the disc centres: start (and middle of arcs) of each neighbour, end of the last one
+        nqi = 0
+        jl = g - f - k
+        jh = g - f + k
+        if not bclosed[c]:
+            jl = max(jl, 0)
+            jh = min(jh, m - 1)
+        elif 2 * k + 1 >= m:
+            jl = 0
+            jh = m - 1
+        for jj in range(jl, jh + 1):
+            b = f + (jj % m)
+            qs[nqi, 0] = bx0[b]
+            qs[nqi, 1] = by0[b]
+            nqi += 1
+            if barc[b]:
+                qs[nqi, 0] = bmx[b]
+                qs[nqi, 1] = bmy[b]
+                nqi += 1
+            if jj == jh:
+                qs[nqi, 0] = bx1[b]
+                qs[nqi, 1] = by1[b]
+                nqi += 1
         nc = 0
-        for t in range(2 * k + 1):
-            off = (t + 1) // 2 if t % 2 else -(t // 2)
-            j = g - f + off
-            if bclosed[c]:
-                j = j % m
-            elif j < 0 or j >= m:
-                continue
-            b = f + j
-            for q in range(3 if barc[b] else 2):
-                qx = bx0[b] if q == 0 else (bx1[b] if q == 1 else bmx[b])
-                qy = by0[b] if q == 0 else (by1[b] if q == 1 else bmy[b])
-                if arc[i]:
-                    dq = math.hypot(qx - cx[i], qy - cy[i])
-                    ri = r[i]
-                    if dq + ri < stop:
-                        cuts[nc, 0] = -1.0
-                        cuts[nc, 1] = 2.0
-                        nc += 1
-                        continue
-                    if dq == 0.0 or dq >= ri + stop or dq <= ri - stop:
-                        continue
-                    ca = (ri * ri + dq * dq - rr) / (2.0 * ri * dq)
-                    if ca >= 1.0:
-                        continue
-                    al = math.pi if ca <= -1.0 else math.acos(ca)
-                    phi = math.atan2(qy - cy[i], qx - cx[i])
-                    asw = abs(sw[i])
-                    delta = phi - a0[i] if sw[i] >= 0 else a0[i] - phi
-                    delta = delta % TWO_PI
-                    for w in range(-1, 2):
-                        fm = (delta + w * TWO_PI) / asw
-                        h = al / asw
-                        if fm + h > 0.0 and fm - h < 1.0:
-                            cuts[nc, 0] = fm - h
-                            cuts[nc, 1] = fm + h
-                            nc += 1
-                else:
-                    dx = x1[i] - x0[i]
-                    dy = y1[i] - y0[i]
-                    aa = dx * dx + dy * dy
-                    if aa == 0.0:
-                        continue
-                    ex = x0[i] - qx
-                    ey = y0[i] - qy
-                    bq = dx * ex + dy * ey
-                    cq = ex * ex + ey * ey - rr
-                    disc = bq * bq - aa * cq
-                    if disc <= 0.0:
-                        continue
-                    sq = math.sqrt(disc)
-                    cuts[nc, 0] = (-bq - sq) / aa
-                    cuts[nc, 1] = (-bq + sq) / aa
-                    nc += 1
-        a = 0.0
-        z = 1.0
-        # cuts may chain (one disc covers the end of another): repeat until nothing moves
-        for _ in range(nc + 1):
-            a_prev = a
-            z_prev = z
-            for u in range(nc):
-                a, z = _disc_cut(a, z, cuts[u, 0], cuts[u, 1])
-            if a == a_prev and z == z_prev:
-                break
+        for u in range(nqi):
+            used[u] = False
+            if (_sq(x0[i] - qs[u, 0], y0[i] - qs[u, 1]) < ss
+                    or _sq(x1[i] - qs[u, 0], y1[i] - qs[u, 1]) < ss):
+                used[u] = True
+                nc = _disc_interval(qs[u, 0], qs[u, 1], stop, x0[i], y0[i], x1[i], y1[i], arc[i], cx[i],
+                                    cy[i], r[i], a0[i], sw[i], cuts, nc)
+        if nc == 0:
+            continue
+        a, z = _chain_cuts(cuts, nc)
+        if a < z:
+            # a second round with the discs holding the new ends of the window
+            if arc[i]:
+                ang = a0[i] + a * sw[i]
+                pax = cx[i] + r[i] * math.cos(ang)
+                pay = cy[i] + r[i] * math.sin(ang)
+                ang = a0[i] + z * sw[i]
+                pzx = cx[i] + r[i] * math.cos(ang)
+                pzy = cy[i] + r[i] * math.sin(ang)
+            else:
+                pax = x0[i] + a * (x1[i] - x0[i])
+                pay = y0[i] + a * (y1[i] - y0[i])
+                pzx = x0[i] + z * (x1[i] - x0[i])
+                pzy = y0[i] + z * (y1[i] - y0[i])
+            more = False
+            for u in range(nqi):
+                if used[u]:
+                    continue
+                if ((a > 0.0 and _sq(pax - qs[u, 0], pay - qs[u, 1]) < ss)
+                        or (z < 1.0 and _sq(pzx - qs[u, 0], pzy - qs[u, 1]) < ss)):
+                    more = True
+                    nc = _disc_interval(qs[u, 0], qs[u, 1], stop, x0[i], y0[i], x1[i], y1[i], arc[i], cx[i],
+                                        cy[i], r[i], a0[i], sw[i], cuts, nc)
+            if more:
+                a, z = _chain_cuts(cuts, nc)
         lo[i] = a
         hi[i] = z
     return lo, hi
