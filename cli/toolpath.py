@@ -97,6 +97,11 @@ def estimate_for(tp, machine):
               help="Axis of the part that points up (towards the spindle).")
 @click.option("--tolerance", type=POSITIVE_LENGTH, default=0.01, show_default=True,
               help="3D: chord tolerance of the cutter-location path.")
+@click.option("--exact/--mesh", "exact", default=None,
+              help="3D raster/scallop with a ball: put the ball centre at exactly R from the part's "
+                   "exact faces, edges and vertices (--exact; the default for STEP/IGES/BREP parts) "
+                   "or on the triangulated part (--mesh; the only choice for STL, other cutters "
+                   "and waterline).")
 @click.option("--post", type=click.Choice(["grbl", "linuxcnc"]), default=None,
               help="Post-processor; default grbl (or the job's).")
 @click.option("--units", type=click.Choice(["mm", "inch"]), default=None, help="G-code units; default mm.")
@@ -109,13 +114,14 @@ def estimate_for(tp, machine):
 @click.pass_context
 def command(ctx, part, output, op, job, tool, stepover, stepdown, scallop, angle, feed, plunge, rpm, safe_z,
             side, direction, tabs, tab_width, tab_height, lead_in, lead_out, finish_allowance, entry, pattern,
-            peck, depth, up, tolerance, post, units, no_arcs, arc_tol, machine, png, as_json):
+            peck, depth, up, tolerance, exact, post, units, no_arcs, arc_tol, machine, png, as_json):
     """Generate a tool path for PART and write it as G-code to OUTPUT.
 
     PART is a STEP/IGES/BREP part (Z up, or see --up) or a DXF profile (with --depth). 2.5D
     operations use the part's features: face (stock top to the part top), profile (the outline),
     pocket (every pocket with its islands), drill (holes no smaller than the tool) and helix
-    (holes larger than the tool). 3D operations finish the part's surface. With --job, the job
+    (holes larger than the tool). 3D operations finish the part's surface; raster and scallop
+    with a ball tool on a STEP/IGES/BREP part put the ball on the exact B-rep (see --exact). With --job, the job
     file's operations run in order with its tools (other cutting options are ignored).
 
     \b
@@ -132,6 +138,7 @@ def command(ctx, part, output, op, job, tool, stepover, stepdown, scallop, angle
         raise click.UsageError("give exactly one of --op or --job")
     t0 = time.perf_counter()
     tools_desc = {}
+    cl_surface = None
     if job is not None:
         from cam.job import load_job, run_job
 
@@ -145,19 +152,34 @@ def command(ctx, part, output, op, job, tool, stepover, stepdown, scallop, angle
         outline = feats.outline
         stock = info["stock"]
     elif op in OPS_3D:
+        from cam.cutters import Ball
         from cam.finishing import finish
         from exchange.mesh import tessellate
         from exchange.read import read_shape
 
-        shape = read_shape(part).shape
-        tris, _ = tessellate(shape)
+        rp = read_shape(part)
+        shape = rp.shape
+        can_exact = rp.format != "STL" and isinstance(tool, Ball) and op in ("raster", "scallop")
+        if exact and not can_exact:
+            raise click.UsageError("--exact needs a STEP/IGES/BREP part, a ball tool and --op raster or "
+                                   "scallop")
+        use_exact = can_exact if exact is None else bool(exact)
+        exact_data = None
+        if use_exact:
+            from exchange.brep_cl import exact_part
+
+            exact_data = exact_part(shape)
+            tris = exact_data.triangles
+        else:
+            tris, _ = tessellate(shape)
+        cl_surface = "exact" if use_exact else "mesh"
         progress = None
         if progress_enabled(ctx):
             def progress(done, message=""):
                 click.echo(f"\r{op}: {100 * done:5.1f} % {message[:40]:40s}", nl=False, err=True)
         tp = finish(op, tris, tool, stepover=stepover, scallop=scallop, stepdown=stepdown, angle=angle,
                     feed=feed, plunge=plunge or feed / 3, rpm=rpm, safe_z=safe_z, tolerance=tolerance,
-                    pattern=pattern or "zigzag", progress=progress)
+                    pattern=pattern or "zigzag", progress=progress, exact=exact_data)
         if progress is not None:
             click.echo("", err=True)
         import numpy as np
@@ -199,6 +221,8 @@ def command(ctx, part, output, op, job, tool, stepover, stepdown, scallop, angle
         "bbox_mm": [round(float(v), 4) + 0.0 for v in tp.bbox()], "operations": ops,
         "tools": {str(k): v for k, v in tools_desc.items()}, "elapsed_s": round(time.perf_counter() - t0, 2),
     }
+    if cl_surface is not None:
+        summary["cl_surface"] = cl_surface
     if as_json:
         emit_json(summary)
         return
@@ -209,6 +233,8 @@ def command(ctx, part, output, op, job, tool, stepover, stepdown, scallop, angle
     click.echo(f"  box X {b[0]:.3f}..{b[3]:.3f}  Y {b[1]:.3f}..{b[4]:.3f}  Z {b[2]:.3f}..{b[5]:.3f} mm")
     for o in ops:
         click.echo(f"  {o['name']}: {o['moves']} moves")
+    if cl_surface is not None:
+        click.echo(f"  cutter locations on the {cl_surface} surface")
     if png:
         click.echo(f"  picture: {png}")
 

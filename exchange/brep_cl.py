@@ -56,7 +56,8 @@ def exact_part(shape, *, linear: float = tolerances.MESH_LINEAR,
     shape : OCP.TopoDS.TopoDS_Shape
     linear : float
         Linear deflection (chord error) of the mesh in mm; the CL refinement searches the
-        triangles within twice this of the mesh answer.
+        triangles within twice the chord error of the mesh answer. ``ExactPart.chord`` is the
+        larger of this and the deflection OCCT reports it reached.
     angular : float
         Angular deflection in radians.
 
@@ -90,6 +91,7 @@ def exact_part(shape, *, linear: float = tolerances.MESH_LINEAR,
     BRepMesh_IncrementalMesh(shape, linear, False, angular, True)
 
     tris, owner, uvs = [], [], []
+    reached = float(linear)
     surfaces, kinds, segments, face_edges = [], [], [], []
     for i in range(1, fmap.Extent() + 1):
         face = TopoDS.Face_s(fmap.FindKey(i))
@@ -114,6 +116,8 @@ def exact_part(shape, *, linear: float = tolerances.MESH_LINEAR,
         face_edges.append(np.unique(np.asarray(edges, dtype=np.int64)))
         if tri is None or tri.NbTriangles() == 0:
             continue
+        # BRepMesh records the deflection it reached, which can exceed the one asked for
+        reached = max(reached, float(tri.Deflection()))
         nn = tri.NbNodes()
         trsf = loc.Transformation()
         moved = not loc.IsIdentity()
@@ -151,4 +155,4 @@ def exact_part(shape, *, linear: float = tolerances.MESH_LINEAR,
                      face_index=np.ascontiguousarray(np.concatenate(owner)),
                      uv=np.ascontiguousarray(np.concatenate(uvs)),
                      surfaces=surfaces, kinds=kinds, trims=segments, face_edges=face_edges,
-                     edges=curves, chord=float(linear))
+                     edges=curves, chord=reached)
