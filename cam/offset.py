@@ -268,16 +268,11 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     sweeps = np.where(segs.arc[owner], segs.sw[owner] * (fb - fa), 0.0)
 
     # stitch: cluster end points within a small tolerance, then walk edges node to node
-    from scipy.spatial import cKDTree
+    from cam.seg2d import cluster_points
 
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    pts = np.vstack([starts, ends])
     join = max(1e3 * eps, 1e-9)
-    pairs = cKDTree(pts).query_pairs(join, output_type="ndarray")
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(pts), len(pts)))
-    _, node = connected_components(g, directed=False)
+    node = cluster_points(np.concatenate([starts[:, 0], ends[:, 0]]), np.concatenate([starts[:, 1], ends[:, 1]]),
+                          join)
     m = len(starts)
     ns, ne = node[:m], node[m:]
     used = np.zeros(m, dtype=bool)

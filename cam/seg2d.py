@@ -1408,3 +1408,69 @@ def fit_arcs_greedy(px, py, eps):
         nk += 1
         i = lo
     return idx[:nk], bul[:nk - 1]
+
+
+@njit(cache=True)
+def _find(parent, i):
+    root = i
+    while parent[root] != root:
+        root = parent[root]
+    while parent[i] != root:  # path compression
+        nxt = parent[i]
+        parent[i] = root
+        i = nxt
+    return root
+
+
+@njit(cache=True)
+def cluster_points(px, py, join):
+    """Connected components (N,) int64 of points (N,) linked when at most ``join`` (mm) apart.
+
+    Components are numbered in the order of their lowest point index (as
+    ``scipy.sparse.csgraph.connected_components`` numbers them), via a hash grid of cell ``join``.
+    """
+    n = len(px)
+    node = np.empty(n, dtype=np.int64)
+    if n == 0:
+        return node
+    x0 = px.min()
+    y0 = py.min()
+    ix = np.empty(n, dtype=np.int64)
+    iy = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        ix[i] = int((px[i] - x0) / join)
+        iy[i] = int((py[i] - y0) / join)
+    ny = iy.max() + 3
+    key = ix * ny + iy + 1
+    order = np.argsort(key)
+    sk = key[order]
+    parent = np.arange(n)
+    jj2 = join * join
+    for i in range(n):
+        for dx in range(-1, 2):
+            k0 = (ix[i] + dx) * ny + iy[i]
+            p = np.searchsorted(sk, k0)
+            while p < n and sk[p] <= k0 + 2:
+                j = order[p]
+                p += 1
+                if j <= i:
+                    continue
+                ddx = px[j] - px[i]
+                ddy = py[j] - py[i]
+                if ddx * ddx + ddy * ddy <= jj2:
+                    a = _find(parent, i)
+                    b = _find(parent, j)
+                    if a != b:
+                        if a < b:
+                            parent[b] = a
+                        else:
+                            parent[a] = b
+    lab = np.full(n, -1, dtype=np.int64)
+    nl = 0
+    for i in range(n):
+        rt = _find(parent, i)
+        if lab[rt] < 0:
+            lab[rt] = nl
+            nl += 1
+        node[i] = lab[rt]
+    return node
