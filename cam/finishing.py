@@ -230,7 +230,7 @@ def _runs(mask):
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def _frame(idx: MeshIndex, angle_deg: float):
+def _frame(idx: MeshIndex, angle_deg: float, poly=None):
     a = math.radians(angle_deg)
     u = np.array([math.cos(a), math.sin(a)])
     v = np.array([-math.sin(a), math.cos(a)])
@@ -238,7 +238,15 @@ def _frame(idx: MeshIndex, angle_deg: float):
     R = idx.R
     corners = np.array([[x0 - R, y0 - R], [x1 + R, y0 - R], [x1 + R, y1 + R], [x0 - R, y1 + R]])
     pu, pv = corners @ u, corners @ v
-    return u, v, (pu.min(), pu.max()), (pv.min(), pv.max())
+    ru, rv = (pu.min(), pu.max()), (pv.min(), pv.max())
+    if poly is not None:
+        # nothing outside the region is kept: do not sample the passes there
+        qu, qv = poly @ u, poly @ v
+        ru = (max(ru[0], qu.min()), min(ru[1], qu.max()))
+        rv = (max(rv[0], qv.min()), min(rv[1], qv.max()))
+        if ru[0] > ru[1] or rv[0] > rv[1]:
+            ru, rv = (ru[0], ru[0]), (rv[0], rv[0])
+    return u, v, ru, rv
 
 
 def _slopes(idx: MeshIndex, xy, h, direction):
@@ -292,7 +300,9 @@ class _Emitter:
 
 def _raster(idx, em: _Emitter, sampler: _Pass, *, stepover, angle, pattern, progress, lo=0.0, hi=1.0,
             keep=None, spacing=None):
-    u, v, (u0, u1), (v0, v1) = _frame(idx, angle)
+    u, v, (u0, u1), (v0, v1) = _frame(idx, angle, sampler.poly)
+    if u1 <= u0:
+        return  # the region misses the part
     vs = []
     if spacing is None:
         n = max(1, int(math.ceil((v1 - v0) / stepover)))

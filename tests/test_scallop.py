@@ -145,3 +145,55 @@ def test_measured_cusp_on_a_plane_with_slope():
     dev = (Z - 0.5 * Y) / math.sqrt(1.25)  # normal distance to the plane
     assert dev.max() <= target + 1e-6
     assert dev.max() >= 0.8 * target
+
+
+# ----------------------------------------------------------------------------- the exact B-rep
+def _surface_heights(shape, X, Y):
+    """Top of the exact shape above each (x, y) and the z of its unit normal, from OCP
+    (a vertical line intersected with the faces; the normal from the hit face's derivatives)."""
+    from OCP.BRepGProp import BRepGProp_Face
+    from OCP.gp import gp_Dir, gp_Lin, gp_Pnt, gp_Vec
+    from OCP.IntCurvesFace import IntCurvesFace_ShapeIntersector
+
+    hit = IntCurvesFace_ShapeIntersector()
+    hit.Load(shape, 1e-9)
+    Z = np.full(X.size, np.nan)
+    NZ = np.full(X.size, np.nan)
+    for i, (x, y) in enumerate(zip(X.ravel(), Y.ravel())):
+        hit.Perform(gp_Lin(gp_Pnt(float(x), float(y), 1e3), gp_Dir(0, 0, -1)), -1e9, 1e9)
+        best = -1
+        for k in range(1, hit.NbPnt() + 1):
+            if best < 0 or hit.Pnt(k).Z() > Z[i]:
+                best, Z[i] = k, hit.Pnt(k).Z()
+        p, n = gp_Pnt(), gp_Vec()
+        BRepGProp_Face(hit.Face(best)).Normal(hit.UParameter(best), hit.VParameter(best), p, n)
+        NZ[i] = abs(n.Z()) / n.Magnitude()
+    return Z.reshape(X.shape), NZ.reshape(X.shape)
+
+
+@pytest.mark.parametrize("target", [0.02])
+def test_measured_cusp_on_the_exact_freeform_surface(target):
+    """Scallop finishing on the exact B-rep: the cusp left on the exact B-spline top, measured
+    on a simulated height map along the surface normal, stays below the target."""
+    from cam.exact_cl import ExactCL
+    from conftest import EXAMPLES
+    from exchange.brep_cl import exact_part
+    from exchange.read import read_shape
+
+    R, tol = 3.0, 0.002
+    shape = read_shape(EXAMPLES / "freeform.step").shape
+    cl = ExactCL(exact_part(shape, linear=0.01), Ball(2 * R))
+    region = np.array([[12.0, 12.0], [48.0, 12.0], [48.0, 48.0], [12.0, 48.0]])
+    tp = finish("scallop", None, Ball(2 * R), scallop=target, tolerance=tol, exact=cl, region=region)
+    assert len(tp) > 0 and cl.stats["face"] > 0 and cl.stats["guard"] == 0
+    X, Y = np.meshgrid(np.array([20.3, 31.7, 40.1]), np.linspace(18.0, 42.0, 961))
+    # one column at a time: each only looks at the moves within R of its line
+    Z = np.column_stack([_height_map(tp, R, X[:, k:k + 1], Y[:, k:k + 1])[:, 0] for k in range(X.shape[1])])
+    S, nz = _surface_heights(shape, X, Y)
+    dev = (Z - S) * nz            # vertical gap -> along the normal (the gap is tiny)
+    assert np.isfinite(dev).all()
+    # the CL path's chords may stand `tol` off the CL surface; the height map's own sampling
+    # of each move (every 0.02 mm) adds nothing measurable at this scale
+    assert dev.max() <= target + tol, dev.max()
+    assert dev.min() >= -tol         # and nothing is cut below the exact surface but chord error
+    assert dev.max() >= 0.5 * target  # nor is the spacing needlessly tight
