@@ -45,12 +45,16 @@ from cam.errors import InvalidInput
 
 __all__ = ["waterline"]
 
+#: grid nodes / crossings from which the kernels run on all cores: waking the worker
+#: threads costs more than a small slice (~10 ms on a loaded machine)
+NODES_PARALLEL_MIN = 50 * PARALLEL_MIN
+CROSSINGS_PARALLEL_MIN = 2 * PARALLEL_MIN
+
 
 def _nodes(*args):
     """Contact test at every grid node: (mx, my) bool."""
     mx, my = args[-4], args[-3]
-    # waking the worker threads costs more than a small grid (~10 ms on a loaded machine)
-    return (_nodes_par if mx * my >= 50 * PARALLEL_MIN else _nodes_ser)(*args)
+    return (_nodes_par if mx * my >= NODES_PARALLEL_MIN else _nodes_ser)(*args)
 
 
 @njit(cache=True)
@@ -148,7 +152,7 @@ def _points_kernel(T, code, R, rc, a, cot, H, start, items, box, ox, oy, cs, nx,
 def _crossings(T, *args):
     """Exact crossing point along each grid edge whose two nodes disagree."""
     n = args[-5].shape[0]  # ei
-    kernel = _crossings_par if n >= 2 * PARALLEL_MIN else _crossings_ser
+    kernel = _crossings_par if n >= CROSSINGS_PARALLEL_MIN else _crossings_ser
     return kernel(T, *args)
 
 
@@ -495,6 +499,67 @@ def _chain(nb):
     return order, starts[: nl + 1]
 
 
+@njit(cache=True)
+def _edges(B):
+    """Grid edges whose nodes disagree, numbered x edges first (row-major), and saddle cells.
+
+    Returns (hid, vid, ei, ej, edir, nh, si, sj): the crossing id of each x / y edge (-1 for
+    none), each crossing's lower node and direction (0 along x), the number of x crossings,
+    and the saddle cells' indices.
+    """
+    mx, my = B.shape
+    hid = np.full((mx - 1, my), -1, dtype=np.int64)
+    vid = np.full((mx, my - 1), -1, dtype=np.int64)
+    n = 0
+    for i in range(mx - 1):
+        for j in range(my):
+            if B[i, j] != B[i + 1, j]:
+                hid[i, j] = n
+                n += 1
+    nh = n
+    for i in range(mx):
+        for j in range(my - 1):
+            if B[i, j] != B[i, j + 1]:
+                vid[i, j] = n
+                n += 1
+    ei = np.empty(n, dtype=np.int64)
+    ej = np.empty(n, dtype=np.int64)
+    edir = np.empty(n, dtype=np.int64)
+    ns = 0
+    for i in range(mx - 1):
+        for j in range(my):
+            k = hid[i, j]
+            if k >= 0:
+                ei[k] = i
+                ej[k] = j
+                edir[k] = 0
+            if j < my - 1:
+                k = vid[i, j]
+                if k >= 0:
+                    ei[k] = i
+                    ej[k] = j
+                    edir[k] = 1
+                if (B[i, j] == B[i + 1, j + 1] and B[i + 1, j] == B[i, j + 1]
+                        and B[i, j] != B[i + 1, j]):
+                    ns += 1
+    for j in range(my - 1):
+        k = vid[mx - 1, j]
+        if k >= 0:
+            ei[k] = mx - 1
+            ej[k] = j
+            edir[k] = 1
+    si = np.empty(ns, dtype=np.int64)
+    sj = np.empty(ns, dtype=np.int64)
+    ns = 0
+    for i in range(mx - 1):
+        for j in range(my - 1):
+            if B[i, j] == B[i + 1, j + 1] and B[i + 1, j] == B[i, j + 1] and B[i, j] != B[i + 1, j]:
+                si[ns] = i
+                sj[ns] = j
+                ns += 1
+    return hid, vid, ei, ej, edir, nh, si, sj
+
+
 class _Slice(NamedTuple):
     gx0: float
     gy0: float
@@ -540,24 +605,11 @@ def _slice(idx: MeshIndex, z: float, step: float, *, block: int | None = None) -
     B = _nodes(idx.T, *base, gx0, gy0, step, mx, my, zq, blk)
     if not B.any():
         return None
+    hid, vid, ei, ej, edir, nh, si, sj = _edges(B)
     # saddle cells are decided by their centre
     C = np.zeros((mx - 1, my - 1), dtype=bool)
-    sad = (B[:-1, :-1] == B[1:, 1:]) & (B[1:, :-1] == B[:-1, 1:]) & (B[:-1, :-1] != B[1:, :-1])
-    si, sj = np.nonzero(sad)
     if len(si):
         C[si, sj] = _points(idx.T, *base, gx0 + (si + 0.5) * step, gy0 + (sj + 0.5) * step, zq)
-    hmask = B[:-1, :] != B[1:, :]
-    vmask = B[:, :-1] != B[:, 1:]
-    hi_, hj = np.nonzero(hmask)
-    vi, vj = np.nonzero(vmask)
-    nh, nv = len(hi_), len(vi)
-    hid = np.full((mx - 1, my), -1, dtype=np.int64)
-    vid = np.full((mx, my - 1), -1, dtype=np.int64)
-    hid[hi_, hj] = np.arange(nh)
-    vid[vi, vj] = nh + np.arange(nv)
-    ei = np.concatenate([hi_, vi]).astype(np.int64)
-    ej = np.concatenate([hj, vj]).astype(np.int64)
-    edir = np.concatenate([np.zeros(nh, np.int64), np.ones(nv, np.int64)])
     iters = int(math.ceil(math.log2(step / 1e-10)))
     P = _crossings(idx.T, *base, gx0, gy0, step, B, ei, ej, edir, zq, iters)
     return _Slice(gx0, gy0, step, B, C, hid, vid, ei, ej, edir, nh, P)
