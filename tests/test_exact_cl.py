@@ -235,3 +235,55 @@ def test_tiny_ball(freeform):
     assert np.all(c.kind == FACE)
     d = _ocp_distance(shape, np.column_stack([xy, c.z + 0.01]), reach=0.02)
     np.testing.assert_allclose(d, 0.01, atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- command line
+def _toolpath(args):
+    from click.testing import CliRunner
+
+    from cli.main import cli
+
+    return CliRunner().invoke(cli, ["toolpath", *args])
+
+
+@pytest.mark.parametrize("flag, tool, surface", [
+    ([], "ball:6", "exact"),          # the default for a STEP part with a ball
+    (["--mesh"], "ball:6", "mesh"),
+    (["--exact"], "ball:6", "exact"),
+    ([], "flat:6", "mesh"),           # other cutters: only the mesh
+])
+def test_cli_exact_default_and_flags(tmp_path, flag, tool, surface):
+    import json
+
+    out = tmp_path / "ff.nc"
+    r = _toolpath([str(EXAMPLES / "freeform.step"), "-o", str(out), "--op", "raster", "--tool", tool,
+                   "--stepover", "6", "--tolerance", "0.05", "--json", *flag])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.output)
+    assert s["cl_surface"] == surface and s["moves"] > 0 and out.exists()
+
+
+def test_cli_exact_refused_where_it_cannot_apply(tmp_path):
+    from cli.main import main
+
+    stl = tmp_path / "ff.stl"
+    assert main(["convert", str(EXAMPLES / "freeform.step"), str(stl), "--tolerance", "0.05"]) == 0
+    for part, extra in ((stl, ["--tool", "ball:6"]), (EXAMPLES / "freeform.step", ["--tool", "flat:6"]),
+                        (EXAMPLES / "freeform.step", ["--tool", "ball:6", "--op", "waterline"])):
+        out = tmp_path / "x.nc"
+        args = [str(part), "-o", str(out), "--op", "raster", "--stepover", "6", "--exact", *extra]
+        if "--op" in extra:
+            args.remove("raster")
+            args.remove("--op")
+        r = _toolpath(args)
+        assert r.exit_code == 2 and "--exact needs" in r.output, r.output
+        assert not out.exists()
+    # an STL part is finished on its mesh without being asked
+    r = _toolpath([str(stl), "-o", str(tmp_path / "s.nc"), "--op", "raster", "--tool", "ball:6",
+                   "--stepover", "6", "--tolerance", "0.05", "--json"])
+    assert r.exit_code == 0 and '"cl_surface": "mesh"' in r.output
+
+
+def test_cli_help_explains_exact():
+    r = _toolpath(["--help"])
+    assert r.exit_code == 0 and "--exact / --mesh" in r.output and "default" in r.output

@@ -223,3 +223,46 @@ def test_scallop_stepover_from_target():
     assert mid.sum() > 20
     np.testing.assert_allclose(gaps[mid], 2 * math.sqrt(2 * R * h - h * h), rtol=1e-6)
     assert np.all(gaps <= 2 * math.sqrt(2 * R * h - h * h) * (1 + 1e-6))
+
+
+# ----------------------------------------------------------------------------- exact B-rep
+@pytest.fixture(scope="module")
+def exact_box():
+    """A 20 x 10 x 4 OCP box as exact data (its top edges and corners are where a mesh-free
+    answer matters: the ball rests on them beside the part)."""
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+    from OCP.gp import gp_Pnt
+
+    from exchange.brep_cl import exact_part
+
+    return exact_part(BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 20.0, 10.0, 4.0).Shape(), linear=0.05)
+
+
+@pytest.mark.parametrize("op", ["raster", "scallop"])
+def test_exact_raster_points_rest_on_the_exact_part(exact_box, op):
+    from cam.exact_cl import ExactCL
+
+    cutter = Ball(6)
+    cl = ExactCL(exact_box, cutter)
+    tp = finish(op, None, cutter, stepover=1.5, scallop=0.05, tolerance=0.01, exact=cl)
+    a, b = _cuts(tp)
+    z = cl.drop(np.ascontiguousarray(b[:, :2]), floor=-np.inf)
+    # every cutting move ends on the exact CL surface (top face, edge pipes, corner spheres)
+    assert np.abs(b[:, 2] - z).max() <= 1e-9
+    x, y = b[:, 0], b[:, 1]
+    dx = np.maximum(np.maximum(-x, x - 20), 0)
+    dy = np.maximum(np.maximum(-y, y - 10), 0)
+    np.testing.assert_allclose(b[:, 2], 4 + np.sqrt(9 - dx * dx - dy * dy) - 3, atol=1e-9)
+    assert (dx > 0).any() and (dy > 0).any()   # the passes do reach over the edges
+
+
+def test_exact_options(exact_box):
+    with pytest.raises(InvalidInput, match="ball"):
+        finish("raster", None, Flat(6), exact=exact_box)
+    with pytest.raises(InvalidInput, match="ExactPart"):
+        finish("raster", None, Ball(6), exact="box")
+    with pytest.raises(InvalidInput, match="mesh"):
+        finish("raster", None, Ball(6))
+    # waterline passes stay on the exact part's mesh
+    tp = finish("waterline", None, Ball(6), stepdown=2.0, exact=exact_box)
+    assert len(tp) > 0
