@@ -62,12 +62,17 @@ def _check_loops(tris, cutter, loops, z):
     ("stepped-boss", [12.0, 8.0], 1),
     ("sphere-ring", [10 * math.cos(math.pi * 5 / 16), 10 * math.cos(math.pi * 8 / 16)], 1),
     ("two-boxes", [2.0, 6.0], 2),
+    # the second box's reach boundary (x = 17.125) is a column of fibre nodes: nodes exactly R
+    # from its face, a y fibre running along the boundary, x fibres tangent at its corners
+    ("tangent-fibres", [2.5, 5.0], 2),
 ])
 def test_loop_count_at_degenerate_heights(cutter, case, zs, count):
     tris = {"box-top": box(-10, -8, 0, 10, 8, 8), "box-bottom": box(-10, -8, 0, 10, 8, 8),
             "box-mid": box(-10, -8, 0, 10, 8, 8), "frame-top": frame(), "frame-mid": frame(),
             "stepped": stepped(), "stepped-boss": stepped(), "sphere-ring": uv_sphere(nu=32, nv=16),
-            "two-boxes": np.concatenate([box(-20, -5, 0, -8, 5, 6), box(8, -5, 0, 20, 5, 6)])}[case]
+            "two-boxes": np.concatenate([box(-20, -5, 0, -8, 5, 6), box(8, -5, 0, 20, 5, 6)]),
+            "tangent-fibres": np.concatenate([box(0, 0, 0, 10, 10, 5), box(20.125, 0, 0, 30, 10, 5)]),
+            }[case]
     for z in zs:
         loops = waterline(tris, cutter, z, sampling=0.25)
         assert len(loops) == count, (case, z, [len(L) for L in loops])
