@@ -6,7 +6,13 @@ build123d side of the check uses) and of ``exchange.crosscheck.crosscheck(path)`
 independent imports + two exact measures + the comparison). Prints the ratio per file and
 the median/max over the corpus. Goal: ratio <= 2.5.
 
-    .venv/bin/python bench/exchange.py [--repeat 3] [--files PATTERN]
+``path`` says how the default check ran: ``fork`` (cadquery side in a forked child, on a
+machine with an idle CPU and a file of PARALLEL_MIN_BYTES or more) or ``serial`` (one process,
+measuring what both imports produced identically once). ``--modes`` adds the ratios of the
+forced serial check, the forced forked check and the serial check with no shared measure.
+The load average is printed before and after: ratios from one run are what compare.
+
+    flock /tmp/chipload-bench.lock .venv/bin/python bench/exchange.py [--repeat 3] [--files PATTERN] [--modes]
 """
 from __future__ import annotations
 
@@ -36,19 +42,25 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--files", default="*", help="glob on file names (default: all)")
     ap.add_argument("--corpus", type=Path, default=CORPUS)
+    ap.add_argument("--modes", action="store_true", help="also time serial, forked and no-memo checks")
     args = ap.parse_args(argv)
 
     import build123d
     import cadquery  # noqa: F401 - load both libraries before timing anything
 
-    from exchange.crosscheck import crosscheck
+    import os
+
+    from exchange.crosscheck import _parallel_pays, crosscheck
     from exchange.errors import ExchangeError
     from exchange.read import read_iges_shape
 
     files = sorted(p for p in args.corpus.iterdir()
                    if p.suffix.lower() in (".step", ".stp", ".iges", ".igs") and fnmatch.fnmatch(p.name, args.files))
     ratios = []
-    print(f"{'file':55s} {'import s':>9s} {'check s':>9s} {'ratio':>6s}")
+    modes = {"serial": dict(parallel=False), "fork": dict(parallel=True), "nomemo": dict(parallel=False, memo=False)}
+    extra = "".join(f" {m:>6s}" for m in modes) if args.modes else ""
+    print(f"load average {os.getloadavg()[0]:.2f} at start")
+    print(f"{'file':55s} {'import s':>9s} {'check s':>9s} {'ratio':>6s} {'path':>6s}{extra}")
     for p in files:
         try:
             crosscheck(p)  # warm-up; also skips the files the check rejects
@@ -59,12 +71,17 @@ def main(argv=None) -> int:
             t_imp = _time(lambda: read_iges_shape(str(p), xde=True), args.repeat)
         else:
             t_imp = _time(lambda: build123d.import_step(str(p)), args.repeat)
+        path = "fork" if _parallel_pays(str(p)) else "serial"
         t_chk = _time(lambda: crosscheck(p), args.repeat)
         ratios.append(t_chk / t_imp)
-        print(f"{p.name[:55]:55s} {t_imp:9.3f} {t_chk:9.3f} {t_chk / t_imp:6.2f}")
+        cols = ""
+        if args.modes:
+            cols = "".join(f" {_time(lambda: crosscheck(p, **kw), args.repeat) / t_imp:6.2f}" for kw in modes.values())
+        print(f"{p.name[:55]:55s} {t_imp:9.3f} {t_chk:9.3f} {t_chk / t_imp:6.2f} {path:>6s}{cols}", flush=True)
     if ratios:
         print(f"\nratio check/import over {len(ratios)} files: median {statistics.median(ratios):.2f}, "
-              f"max {max(ratios):.2f}; goal <= 2.5")
+              f"max {max(ratios):.2f}, {sum(r <= 2.5 for r in ratios)} files <= 2.5; goal <= 2.5")
+    print(f"load average {os.getloadavg()[0]:.2f} at end")
     return 0
 
 

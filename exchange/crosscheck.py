@@ -148,12 +148,17 @@ def compare(a: Measure, b: Measure, *, rel: float = tolerances.CROSSCHECK_REL,
     return out
 
 
-#: below this file size a fork (about 25 ms) costs more than running the imports one by one
+#: below this file size a fork (with its copy-on-write faults) costs more than the second core gives
 PARALLEL_MIN_BYTES = 150_000
 
 
 def _parallel_pays(path: str) -> bool:
-    """Fork only for files big enough, with a core to spare, unless CHIPLOAD_CHECK_SERIAL is set."""
+    """Fork only for files big enough, with a core to spare, unless CHIPLOAD_CHECK_SERIAL is set.
+
+    Measured on the 2-CPU build machine: with the load average at 2.5-5 the forked check was
+    slower than the serial one on 33 of 38 corpus files (fork and copy-on-write faults cost
+    more than the second core gives), so a busy machine checks serially.
+    """
     if not hasattr(os, "fork") or os.environ.get("CHIPLOAD_CHECK_SERIAL"):
         return False
     cpus = os.cpu_count() or 1
@@ -164,14 +169,14 @@ def _parallel_pays(path: str) -> bool:
     return cpus > 1 and idle and os.path.getsize(path) >= PARALLEL_MIN_BYTES
 
 
-def _import_and_measure(lib: str, path: str, fmt: str) -> Measure:
+def _import_and_measure(lib: str, path: str, fmt: str, memo: dict | None = None) -> Measure:
     from exchange.read import _require_surfaces
 
     importer = import_build123d if lib == "build123d" else import_cadquery
     try:
         shape = importer(path, fmt)
         _require_surfaces(shape, path, fmt=fmt)
-        return measure(shape)
+        return measure(shape, memo=memo)
     except ReadFailed:
         raise
     except Exception as e:  # noqa: BLE001 - library/OCP failures become one-line read errors
@@ -183,7 +188,9 @@ def _start_in_child(lib: str, path: str, fmt: str):
 
     The child shares nothing mutable with the parent afterwards, which isolates the two
     imports completely (process-wide OCCT statics included) and lets them run on two cores.
-    cadquery is imported in the parent first, so the child does not pay for it every time.
+    It reports through a pipe and leaves with ``os._exit`` (no atexit handlers, no flushing of
+    buffers it inherited, so the parent's stdout stays its own). cadquery is imported in the
+    parent first, so the child does not pay for it every time.
     """
     import pickle
 
@@ -203,8 +210,7 @@ def _start_in_child(lib: str, path: str, fmt: str):
                 payload = ("read_failed", str(e))
             except BaseException as e:  # noqa: BLE001 - reported to the parent, never lost
                 payload = ("error", f"{type(e).__name__}: {e}")
-            data = pickle.dumps(payload)
-            view = memoryview(data)
+            view = memoryview(pickle.dumps(payload))
             while view:
                 n = os.write(w, view)
                 view = view[n:]
@@ -218,6 +224,7 @@ def _start_in_child(lib: str, path: str, fmt: str):
 
 
 def _stop_child(child) -> None:
+    """Kill and reap the child (after an interrupt in the parent): no zombie is left behind."""
     import signal
 
     pid, r = child
@@ -225,24 +232,38 @@ def _stop_child(child) -> None:
         os.kill(pid, signal.SIGKILL)
     except ProcessLookupError:
         pass
-    os.waitpid(pid, 0)
+    try:
+        os.waitpid(pid, 0)
+    except ChildProcessError:
+        pass
     os.close(r)
 
 
 def _collect_child(child, path: str) -> Measure:
     import pickle
+    import signal
 
     pid, r = child
     chunks = []
-    with os.fdopen(r, "rb") as fh:
-        while True:
-            b = fh.read(1 << 16)
-            if not b:
-                break
-            chunks.append(b)
-    _, status = os.waitpid(pid, 0)
+    try:
+        with os.fdopen(r, "rb") as fh:
+            while True:
+                b = fh.read(1 << 16)
+                if not b:
+                    break
+                chunks.append(b)
+    finally:
+        _, status = os.waitpid(pid, 0)
     if not chunks:
-        raise ReadFailed(f"the cadquery import process died (status {status})", path=path)
+        if os.WIFSIGNALED(status):
+            sig = os.WTERMSIG(status)
+            try:
+                why = signal.Signals(sig).name
+            except ValueError:
+                why = f"signal {sig}"
+            raise ReadFailed(f"cadquery import crashed ({why})", path=path)
+        raise ReadFailed(f"cadquery import process ended without a result (exit {os.waitstatus_to_exitcode(status)})",
+                         path=path)
     kind, value = pickle.loads(b"".join(chunks))
     if kind == "ok":
         return Measure(**value)
@@ -250,7 +271,8 @@ def _collect_child(child, path: str) -> Measure:
 
 
 def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_REL,
-               box: float = tolerances.CROSSCHECK_BOX, parallel: bool | None = None) -> CrossCheck:
+               box: float = tolerances.CROSSCHECK_BOX, parallel: bool | None = None,
+               memo: bool = True) -> CrossCheck:
     """Import ``path`` through build123d and through cadquery, measure both, compare.
 
     Parameters
@@ -265,7 +287,13 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
         Run the cadquery import in a forked child process while build123d imports in this
         one. Default: when ``os.fork`` exists, a second CPU is idle (load average), the file
         has at least :data:`PARALLEL_MIN_BYTES` and ``CHIPLOAD_CHECK_SERIAL`` is not set. The
-        results are identical either way (a test checks it).
+        results are identical either way (a test checks it). A child that crashes is
+        reported as a failed cadquery import (a disagreement), never as a traceback.
+    memo : bool, keyword-only
+        In the serial check, let the second measure reuse the figures of whatever the two
+        imports produced identically (same OCCT content, see :func:`exchange.measure.measure`):
+        identical content has identical figures, so this saves the work, not the comparison.
+        Default true; false measures both imports in full.
 
     Raises
     ------
@@ -293,15 +321,16 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
     if parallel is None:
         parallel = _parallel_pays(path)
     child = _start_in_child("cadquery", path, fmt) if parallel else None
+    shared = {} if memo and child is None else None
     outcome: dict = {}
     try:
-        outcome["build123d"] = _attempt(lambda: _import_and_measure("build123d", path, fmt))
+        outcome["build123d"] = _attempt(lambda: _import_and_measure("build123d", path, fmt, shared))
     except BaseException:  # KeyboardInterrupt and the like: do not leave the child behind
         if child is not None:
             _stop_child(child)
         raise
     outcome["cadquery"] = _attempt(lambda: _collect_child(child, path) if child is not None
-                                   else _import_and_measure("cadquery", path, fmt))
+                                   else _import_and_measure("cadquery", path, fmt, shared))
     failed = {lib: r for lib, r in outcome.items() if isinstance(r, ReadFailed)}
     if len(failed) == 2:
         # Both imports failed: the file is unreadable. cadquery checks the STEP reader status,

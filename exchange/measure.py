@@ -446,7 +446,24 @@ def _rotation(loc):
     return r, t, rigid
 
 
-def measure(shape) -> Measure:
+def content_key(shape) -> bytes:
+    """A digest of everything OCCT stores about ``shape``: two shapes with equal keys are the same.
+
+    SHA-256 of OCCT's binary B-rep serialization (``BinTools``: topology with its sharing,
+    exact geometry, tolerances, flags, locations; no mesh), plus the orientation. Every
+    figure of :func:`measure` is a function of that content alone.
+    """
+    import hashlib
+    import io
+
+    from OCP.BinTools import BinTools, BinTools_FormatVersion
+
+    buf = io.BytesIO()
+    BinTools.Write_s(shape, buf, False, False, BinTools_FormatVersion.BinTools_FormatVersion_CURRENT)
+    return hashlib.sha256(buf.getvalue()).digest() + bytes([int(shape.Orientation())])
+
+
+def measure(shape, *, memo: dict | None = None) -> Measure:
     """All figures of ``shape`` with the one exact method described in the module docstring.
 
     Assemblies place the same part many times. Volume, area and validity do not change under
@@ -458,6 +475,13 @@ def measure(shape) -> Measure:
     Parameters
     ----------
     shape : OCP.TopoDS.TopoDS_Shape
+    memo : dict, optional, keyword-only
+        Figures already measured, keyed by :func:`content_key`: a shape (or a placed part)
+        whose content equals one measured before gets that one's figures, which the same
+        computation on the same content would give again; anything that differs in any way
+        is measured. ``crosscheck`` passes one dict to both imports of a file, so where the
+        two libraries produced identical shapes the work is done once. Counts and surface
+        types are always computed.
 
     Returns
     -------
@@ -471,14 +495,14 @@ def measure(shape) -> Measure:
     from exchange.errors import ExchangeError
 
     try:
-        return _measure(shape)
+        return _measure(shape, memo)
     except ExchangeError:
         raise
     except Exception as e:  # noqa: BLE001 - OCCT raises Standard_Failure subclasses
         raise ExchangeError(f"OCCT could not measure the shape: {' '.join(str(e).split()) or type(e).__name__}") from e
 
 
-def _measure(shape) -> Measure:
+def _measure(shape, memo: dict | None) -> Measure:
     """:func:`measure` without the translation of OCCT failures."""
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopTools import TopTools_IndexedMapOfShape
@@ -487,17 +511,32 @@ def _measure(shape) -> Measure:
 
     with quiet_stdout():
         counts = {k: count(shape, k) for k in COUNT_FIELDS}
+        types = surface_types(shape)
+        whole = None
+        if memo is not None:
+            whole = ("shape", content_key(shape))
+            if whole in memo:
+                vol, ar, box, valid = memo[whole]
+                return Measure(**counts, volume_mm3=vol, area_mm2=ar, bbox_mm=list(box) if box else None,
+                               valid=valid, surface_types=types)
+        leaves = _leaves(shape)
         protos = TopTools_IndexedMapOfShape()
         cache: dict = {}
         vol = ar = 0.0
         valid = True
-        for leaf in _leaves(shape):
+        for leaf in leaves:
             _, _, rigid = _rotation(leaf.Location())
             if rigid:
                 proto = leaf.Located(TopLoc_Location())
                 key = (protos.Add(proto), int(leaf.Orientation()))
                 if key not in cache:
-                    cache[key] = (volume(proto), area(proto), is_valid(proto))
+                    part = ("part", content_key(proto)) if memo is not None and len(leaves) > 1 else None
+                    if part is not None and part in memo:
+                        cache[key] = memo[part]
+                    else:
+                        cache[key] = (volume(proto), area(proto), is_valid(proto))
+                        if part is not None:
+                            memo[part] = cache[key]
                 v, a, ok = cache[key]
             else:
                 v, a, ok = volume(leaf), area(leaf), is_valid(leaf)
@@ -505,5 +544,7 @@ def _measure(shape) -> Measure:
             ar += a
             valid = valid and ok
         box = optimal_box(shape)
+        if whole is not None:
+            memo[whole] = (float(vol), float(ar), None if box is None else tuple(box), valid)
         return Measure(**counts, volume_mm3=float(vol), area_mm2=float(ar), bbox_mm=box, valid=valid,
-                       surface_types=surface_types(shape))
+                       surface_types=types)

@@ -1,0 +1,167 @@
+"""The cross-check's two cost savers keep its answers: the shared memo of identical content and the fork.
+
+* ``measure(..., memo=)`` reuses figures only for content OCCT stores identically
+  (``content_key``); anything that differs, however little, is measured again.
+* ``crosscheck(parallel=True)`` runs the cadquery side in a forked child: a child that
+  crashes or raises becomes a reported import failure, and is always reaped.
+"""
+from __future__ import annotations
+
+import faulthandler
+import math
+import os
+import signal
+
+import pytest
+
+from conftest import CORPUS
+
+
+def _box(dx=1.0, dy=2.0, dz=3.0):
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+
+    return BRepPrimAPI_MakeBox(dx, dy, dz).Shape()
+
+
+def _moved(shape, x):
+    from OCP.gp import gp_Trsf, gp_Vec
+    from OCP.TopLoc import TopLoc_Location
+
+    t = gp_Trsf()
+    t.SetTranslation(gp_Vec(x, 0, 0))
+    return shape.Moved(TopLoc_Location(t))
+
+
+@pytest.mark.parametrize("name", ["occt__screw.step", "pyocc__as1_pe_203.stp", "pyocc__surf114.igs",
+                                  "cq__simple.step"])
+def test_memo_gives_the_figures_of_a_full_measure(name):
+    from exchange.crosscheck import crosscheck
+
+    a = crosscheck(CORPUS / name, parallel=False, memo=True)
+    b = crosscheck(CORPUS / name, parallel=False, memo=False)
+    assert a.results == b.results and a.disagreements == b.disagreements and a.agree
+
+
+def test_content_key_sees_every_difference():
+    from OCP.BRep import BRep_Builder, BRep_Tool
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Copy
+    from OCP.TopAbs import TopAbs_VERTEX
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    from exchange.measure import content_key
+
+    box = _box()
+    copy = BRepBuilderAPI_Copy(box).Shape()  # new TShapes, same content
+    assert content_key(copy) == content_key(box)
+    assert content_key(_box(1.0, 2.0, 3.0 + 1e-12)) != content_key(box)  # geometry
+    assert content_key(_moved(box, 1e-9)) != content_key(box)  # placement
+    assert content_key(box.Reversed()) != content_key(box)  # orientation
+    v = TopoDS.Vertex_s(TopExp_Explorer(copy, TopAbs_VERTEX).Current())
+    BRep_Builder().UpdateVertex(v, 2 * BRep_Tool.Tolerance_s(v))
+    assert content_key(copy) != content_key(box)  # tolerance
+
+
+def test_memo_reuses_only_identical_parts():
+    """Same part placed elsewhere: reused (figures move with it); a part 1e-9 longer: measured again."""
+    from exchange.measure import measure
+    from exchange.read import _compound
+
+    memo: dict = {}
+    first = measure(_compound([_box(), _moved(_box(), 5.0)]), memo=memo)
+    assert math.isclose(first.volume_mm3, 12.0, rel_tol=1e-12)
+    assert len(memo) == 2  # the whole shape and its one distinct part
+    other = _compound([_box(), _moved(_box(1.0 + 1e-9, 2.0, 3.0), 9.0)])
+    got, fresh = measure(other, memo=memo), measure(other)
+    assert got == fresh
+    assert got.bbox_mm[3] == pytest.approx(10.0 + 1e-9, abs=1e-12)
+    assert got.volume_mm3 == fresh.volume_mm3 != first.volume_mm3
+
+
+def test_memo_does_not_hide_a_solid_brought_in_twice(monkeypatch):
+    """cadquery importing a solid twice still shows up with the memo shared between the sides."""
+    from exchange import crosscheck as X
+    from exchange.read import _compound
+
+    real = X.import_cadquery
+    monkeypatch.setattr(X, "import_cadquery", lambda path, fmt: _compound([real(path, fmt)] * 2))
+    cc = X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=False, memo=True)
+    fields = {d["field"]: d for d in cc.disagreements}
+    assert set(fields) == {"volume_mm3", "area_mm2"}
+    assert math.isclose(fields["volume_mm3"]["cadquery"], 2 * fields["volume_mm3"]["build123d"], rel_tol=1e-12)
+
+
+def test_memo_does_not_hide_a_moved_import(monkeypatch):
+    from exchange import crosscheck as X
+
+    real = X.import_cadquery
+    monkeypatch.setattr(X, "import_cadquery", lambda path, fmt: _moved(real(path, fmt), 1e-3))
+    cc = X.crosscheck(CORPUS / "occt__screw.step", parallel=False, memo=True)
+    assert [d["field"] for d in cc.disagreements] == ["bbox_mm"]
+
+
+def _record_forks(monkeypatch):
+    from exchange import crosscheck as X
+
+    pids = []
+    real_fork = os.fork
+
+    def fork():
+        pid = real_fork()
+        if pid:
+            pids.append(pid)
+        return pid
+
+    monkeypatch.setattr(X.os, "fork", fork)
+    return pids
+
+
+def _reaped(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+@pytest.mark.parametrize("how, message", [
+    ("segfault", "cadquery import crashed (SIGSEGV)"),
+    ("raise", "cadquery import failed: RuntimeError: boom"),
+    ("exit", "cadquery import process ended without a result (exit 7)"),
+])
+def test_forked_child_failure_is_reported_and_reaped(monkeypatch, how, message):
+    from exchange import crosscheck as X
+
+    real = X._import_and_measure
+
+    def side(lib, path, fmt, memo=None):
+        if lib == "cadquery":
+            if how == "segfault":
+                faulthandler.disable()  # pytest's handler would print the child's stack
+                os.kill(os.getpid(), signal.SIGSEGV)
+            if how == "exit":
+                os._exit(7)
+            raise RuntimeError("boom")
+        return real(lib, path, fmt, memo)
+
+    monkeypatch.setattr(X, "_import_and_measure", side)
+    pids = _record_forks(monkeypatch)
+    cc = X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
+    assert len(pids) == 1 and _reaped(pids[0])
+    imp = cc.disagreements[0]
+    assert imp["field"] == "import" and imp["build123d"] == "ok"
+    assert imp["cadquery"].endswith(message)
+    assert not cc.agree and cc.results["build123d"].solids == 2
+
+
+def test_forked_check_stops_its_child_on_interrupt(monkeypatch):
+    from exchange import crosscheck as X
+
+    def side(lib, path, fmt, memo=None):
+        raise KeyboardInterrupt
+
+    pids = _record_forks(monkeypatch)
+    monkeypatch.setattr(X, "_import_and_measure", side)
+    with pytest.raises(KeyboardInterrupt):
+        X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
+    assert len(pids) == 1 and _reaped(pids[0])
