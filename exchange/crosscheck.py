@@ -372,8 +372,10 @@ def report(cc: CrossCheck) -> dict:
 def info_report(part, m: Measure) -> dict:
     """The JSON object of ``chipload info --json``: same keys, the one reading only.
 
-    ``agree`` is ``None`` and ``libraries`` is empty: ``info`` reads the file once (with
-    chipload's status-checked reader); ``check`` does the two-library comparison.
+    ``agree`` is ``None`` ("not compared"), ``disagreements`` and ``libraries`` are empty:
+    ``info`` reads the file once (with chipload's status-checked reader) and one reading
+    compares nothing; ``check`` (or ``info --check``) does the two-library comparison, at
+    about twice the cost, which is why plain ``info`` does not.
     """
     return {
         "file": part.path, "format": part.format, "units_in_file": part.units_in_file,

@@ -38,7 +38,22 @@ def test_json_is_one_object_with_the_issue_keys(cmd, capfd):
             assert set(lib) == FIGURES
             assert math.isclose(lib["volume_mm3"], rep["volume_mm3"], rel_tol=1e-9)
     else:
-        assert rep["agree"] is None and rep["libraries"] == {}
+        assert rep["agree"] is None and rep["libraries"] == {} and rep["disagreements"] == []
+
+
+def test_info_check_fills_the_comparison(capfd):
+    """info --check: the cross-check's report, same figures as plain info, exit 0."""
+    path = str(CORPUS / "pyocc__as1_pe_203.stp")
+    code, plain, _ = _json(capfd, ["info", path, "--json"])
+    code2, full, cap = _json(capfd, ["info", path, "--json", "--check"])
+    assert code == code2 == 0, cap.err
+    assert set(full) == KEYS and full["agree"] is True and set(full["libraries"]) == {"build123d", "cadquery"}
+    for k in ("solids", "faces", "edges", "vertices", "surface_types", "valid"):
+        assert full[k] == plain[k], k
+    assert math.isclose(full["volume_mm3"], plain["volume_mm3"], rel_tol=1e-9)
+    code3 = main(["info", path, "--check"])
+    text = capfd.readouterr().out
+    assert code3 == 0 and "result: build123d and cadquery agree" in text
 
 
 def test_check_json_on_iges_keeps_stdout_pure(capfd):
