@@ -40,6 +40,10 @@ __all__ = ["offset", "offset_many", "offset_curve", "fit_arcs", "curve_to_contou
 
 log = logging.getLogger(__name__)
 
+# Leave out of the crossing search what is surely removed (see _trim_and_stitch). Only a speed-up:
+# tests switch it off to check that the result stays the same.
+_PRUNE = True
+
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -215,10 +219,14 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     from cam.seg2d import dead_segments, offset_windows
 
     based = (bsegs, bowner, bclosed)
-    alive = ~dead_segments(segs, gen, based, stop=stop, k=2)
-    wlo, whi = offset_windows(segs, gen, based, stop=stop, alive=alive, k=2)
-    alive &= wlo < whi
-    ii, jj, hits = all_intersections(segs, eps=eps, alive=alive, window=(wlo, whi))
+    if _PRUNE:
+        alive = ~dead_segments(segs, gen, based, stop=stop, k=2)
+        wlo, whi = offset_windows(segs, gen, based, stop=stop, alive=alive, k=2)
+        alive &= wlo < whi
+        ii, jj, hits = all_intersections(segs, eps=eps, alive=alive, window=(wlo, whi))
+    else:
+        alive = np.ones(len(segs), dtype=bool)
+        ii, jj, hits = all_intersections(segs, eps=eps)
 
     # split points per raw segment, sorted along it; both sides of a crossing share its point
     n = len(segs)

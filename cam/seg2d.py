@@ -809,54 +809,6 @@ def concave_cuts(concave, n, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, fs, fe
 
 
 @njit(cache=True)
-def _near_base(px, py, g, k, stop, bfirst, bcount, bclosed, bowner, bx0, by0, bx1, by1, barc, bcx, bcy,
-               br, ba0, bsw):
-    """Whether a base segment within ``k`` of segment ``g`` along its contour is closer than ``stop``."""
-    c = bowner[g]
-    f = bfirst[c]
-    n = bcount[c]
-    for t in range(1, 2 * k + 2):
-        # 1, -1, 2, -2 ... and the generator itself last: a crossing on the generator's own offset
-        # is at |d| from it unless that offset collapsed
-        off = ((t + 1) // 2 if t % 2 else -(t // 2)) if t <= 2 * k else 0
-        j = g - f + off
-        if bclosed[c]:
-            j = j % n
-        elif j < 0 or j >= n:
-            continue
-        i = f + j
-        if _seg_dist_bound(px, py, bx0[i], by0[i], bx1[i], by1[i], barc[i], bcx[i], bcy[i], br[i],
-                           bsw[i]) < stop:
-            return True
-    return False
-
-
-@njit(cache=True)
-def _seg_dist_bound(px, py, x0, y0, x1, y1, arc, cx, cy, r, sw):
-    """Distance from a point to a segment without trigonometry: exact for lines and for arcs of
-    at most half a turn (to rounding), else the distance to the nearer end point (an upper bound)."""
-    if not arc:
-        return _point_seg_dist(px, py, x0, y0, x1, y1, False, 0.0, 0.0, 0.0, 0.0, 0.0)
-    d0 = math.hypot(px - x0, py - y0)
-    d1 = math.hypot(px - x1, py - y1)
-    best = d0 if d0 < d1 else d1
-    if abs(sw) <= math.pi:
-        # inside the wedge from the centre through the arc: the distance to the circle
-        ux = px - cx
-        uy = py - cy
-        s0 = (x0 - cx) * uy - (y0 - cy) * ux
-        s1 = ux * (y1 - cy) - uy * (x1 - cx)
-        if sw < 0:
-            s0 = -s0
-            s1 = -s1
-        if s0 >= 0.0 and s1 >= 0.0:
-            dc = abs(math.hypot(ux, uy) - r)
-            if dc < best:
-                best = dc
-    return best
-
-
-@njit(cache=True)
 def _sq(dx, dy):
     return dx * dx + dy * dy
 
@@ -1122,13 +1074,9 @@ def _window_boxes(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, lo, hi):
 
 @njit(cache=True)
 def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items,
-                       gx0, gy0, h, nx, ny, eps, gen, k, stop, bfirst, bcount, bclosed, bowner,
-                       bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw, wlo, whi):
-    """All crossings (see :func:`all_intersections`). With a non-empty ``gen`` (generator base
-    segment of every segment), a crossing is dropped when a base segment within ``k`` of either
-    generator is closer to it than ``stop``; with non-empty ``wlo``/``whi`` also when it lies
-    outside the window ``[wlo, whi]`` (fractions) of either segment."""
-    filt = len(gen) > 0
+                       gx0, gy0, h, nx, ny, eps, wlo, whi):
+    """All crossings (see :func:`all_intersections`). With non-empty ``wlo``/``whi``, a crossing
+    outside the window ``[wlo, whi]`` (fractions) of either segment is left out."""
     win = len(wlo) > 0
     cap = 1024
     res_i = np.empty(cap, dtype=np.int64)
@@ -1166,11 +1114,6 @@ def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items
                     if win and (tmp[q, 0] < wlo[a] or tmp[q, 0] > whi[a] or tmp[q, 1] < wlo[b]
                                 or tmp[q, 1] > whi[b]):
                         continue
-                    if filt and (_near_base(tmp[q, 2], tmp[q, 3], gen[a], k, stop, bfirst, bcount, bclosed,
-                                            bowner, bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw)
-                                 or _near_base(tmp[q, 2], tmp[q, 3], gen[b], k, stop, bfirst, bcount, bclosed,
-                                               bowner, bx0, by0, bx1, by1, barc, bcx, bcy, br, ba0, bsw)):
-                        continue
                     if n >= cap:
                         cap *= 2
                         ri = np.empty(cap, dtype=np.int64)
@@ -1193,9 +1136,20 @@ def _all_intersections(x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, counts, items
 def dead_segments(segs: Segments, gen: np.ndarray, base, *, stop: float, k: int = 2) -> np.ndarray:
     """Segments (S,) bool proved to lie entirely closer than ``stop`` (mm) to the base curves.
 
-    ``base = (base_segments, base_owner, base_closed)`` and ``gen`` as in :func:`all_intersections`;
-    only the ``k`` base segments on either side of each generator are tried (a cheap, partial
-    test: False means "not proved").
+    Parameters
+    ----------
+    segs : Segments
+        The segments to test (S), e.g. a raw offset.
+    gen : (S,) int64
+        The base segment each of them offsets (its generator).
+    base : (Segments, (B,) int64, (C,) bool)
+        The base curves: their segment table, the contour index of each base segment (contours
+        stored one after another, in order) and whether each contour is closed.
+    stop : float
+        Distance (mm).
+    k : int
+        Only the ``k`` base segments on either side of each generator are tried (a cheap, partial
+        test: False means "not proved").
     """
     bsegs, bowner, bclosed = base
     bowner = np.ascontiguousarray(bowner, dtype=np.int64)
@@ -1230,18 +1184,20 @@ def offset_windows(segs: Segments, gen: np.ndarray, base, *, stop: float, alive:
                     bsegs.y1, bsegs.arc, np.ascontiguousarray(mid[:, 0]), np.ascontiguousarray(mid[:, 1]))
 
 
-def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int = 2, stop: float = 0.0,
-                      alive: np.ndarray | None = None, window: tuple[np.ndarray, np.ndarray] | None = None):
+def all_intersections(segs: Segments, *, eps: float, alive: np.ndarray | None = None,
+                      window: tuple[np.ndarray, np.ndarray] | None = None):
     """Every crossing or touching point between two segments of the table.
 
-    With ``base = (base_segments, base_owner, base_closed)`` (the base curves of an offset: their
-    segment table, the contour index of each base segment and whether each contour is closed) and
-    ``gen`` (S,) (the base segment each segment offsets), crossings closer than ``stop`` (mm) to one
-    of the ``k`` base segments on either side of either generator are left out: they lie inside
-    the part of an offset that the trimming removes, so they cannot end a kept slice.
-    ``alive`` (S,) bool, optional: only crossings between alive segments are searched.
-    ``window = (lo, hi)``, optional (S,) fractions: only crossings within ``[lo, hi]`` of both
-    segments are searched and reported (fractions stay those of the whole segments).
+    Parameters
+    ----------
+    segs : Segments
+    eps : float
+        Distance (mm) within which segments count as touching.
+    alive : (S,) bool, optional
+        Only crossings between alive segments are searched.
+    window : ((S,), (S,)) float64, optional
+        ``(lo, hi)``: only crossings within the fractions ``[lo, hi]`` of both segments are
+        searched and reported (the fractions reported stay those of the whole segments).
 
     Returns
     -------
@@ -1267,20 +1223,7 @@ def all_intersections(segs: Segments, *, eps: float, base=None, gen=None, k: int
         ids = np.nonzero(alive)[0]
         counts, items = _build_grid(np.ascontiguousarray(bb[ids]), gx0, gy0, h, nx, ny)
         items = ids[items]
-    if base is None:
-        zi = np.zeros(0, dtype=np.int64)
-        zf = np.zeros(0)
-        return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps),
-                                  zi, 0, 0.0, zi, zi, np.zeros(0, dtype=np.bool_), zi,
-                                  zf, zf, zf, zf, np.zeros(0, dtype=np.bool_), zf, zf, zf, zf, zf, wlo, whi)
-    bsegs, bowner, bclosed = base
-    bowner = np.ascontiguousarray(bowner, dtype=np.int64)
-    nc = len(bclosed)
-    bcount = np.bincount(bowner, minlength=nc).astype(np.int64)
-    bfirst = np.concatenate([[0], np.cumsum(bcount)[:-1]]).astype(np.int64)
-    return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps),
-                              np.ascontiguousarray(gen, dtype=np.int64), int(k), float(stop), bfirst, bcount,
-                              np.ascontiguousarray(bclosed, dtype=np.bool_), bowner, *bsegs.columns(), wlo, whi)
+    return _all_intersections(*segs.columns(), bb, counts, items, gx0, gy0, h, nx, ny, float(eps), wlo, whi)
 
 
 def self_intersections(contour: Contour, *, eps: float = 1e-9) -> np.ndarray:
