@@ -11,7 +11,9 @@ up-facing unit normal ``N``), a stationary point along an edge, or a vertex.
 Method, vectorised over all queries:
 
 1. the exact mesh drop-cutter (:mod:`cam.dropcutter`) on the part's triangulation, keeping for
-   each query every face whose best triangle rests within ``2 chord`` of the highest one, with
+   each query every face whose best triangle could still hold the exact maximum: within
+   ``chord / nz_face + chord / nz_best`` of the highest one (``nz`` of each contact normal, as a
+   mesh ``chord`` off its face along the normal moves a resting ball by ``chord / nz``), with
    that triangle's contact point and its (u, v) interpolated from the triangulation's nodes;
 2. per face, Newton's method on the offset sheet from those (u, v) (one surface evaluation per
    step: the normal's derivatives come from the Weingarten terms), accepted when it converges
@@ -20,8 +22,8 @@ Method, vectorised over all queries:
    each edge (vertices included), refined by golden-section search between its neighbours;
 4. the CL is the largest of those values. A mesh that strays ``chord`` from its faces along
    the normal moves a resting ball by ``chord / nz`` vertically (``nz`` of the contact normal);
-   an answer further below the mesh one than that (with a 25 % margin over the measured
-   deviation, :func:`mesh_deviation`) means the refinement lost the contact, and the mesh
+   an answer further below the mesh one than that (with a 25 % margin over the deviation
+   measured at the facets' centroids and edge midpoints) means the refinement lost the contact, and the mesh
    answer is kept (counted in :attr:`ExactCL.stats` as ``guard``).
 
 Steps 2-4 are compiled (:mod:`cam.exact_jit`) for planes, cylinders, cones, spheres, tori and
@@ -53,6 +55,8 @@ log = logging.getLogger(__name__)
 FACE, EDGE, MESH = 0, 1, 2
 #: most faces considered per query
 _K = 8
+#: contact normals flatter than this count as this steep in the candidate margins
+_NZ_MIN = 0.05
 #: Newton converged when the ball centre's xy is this close to the query (mm)
 _RESIDUAL = 1e-10
 _NEWTON_STEPS = 30
@@ -174,66 +178,70 @@ def _closest_bary(ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz):
 
 @njit(cache=True)
 def _cand_one(i, code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT,
-              xy, delta, best_out, fo, zo, uvo, po):
+              xy, chord, best_out, fo, zo, uvo, po):
     x = xy[i, 0]
     y = xy[i, 1]
     c = _cell_of(x, y, ox, oy, cs, nx, ny)
     if c < 0:
         return
-    tj = np.full(_K, -1, dtype=np.int64)
+    # a mesh `chord` off its face along the normal moves a ball resting there by chord / nz
+    # vertically: a face may beat the best triangle when its own triangle is within
+    # chord / nz_face + chord / nz_best of it; the scan stops at the widest such margin
+    wide = 2.0 * chord / _NZ_MIN + 1e-6
+    nzo = np.ones(_K)
     best = -np.inf
+    nz_best = 1.0
     m = 0
     for k in range(start[c], start[c + 1]):
-        if box[k, 0] <= best - delta:
-            break  # highest first: nothing further down comes within delta
+        if box[k, 0] <= best - wide:
+            break  # highest first: nothing further down comes within the margin
         if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
             continue
-        if _bound(code, R, rc, a, cot, box, k, x, y) <= best - delta:
+        if _bound(code, R, rc, a, cot, box, k, x, y) <= best - wide:
             continue
         j = items[k]
         zt = _triangle(code, R, rc, a, cot, H, T, j, x, y)
-        if zt == -np.inf:
+        if zt == -np.inf or zt < best - wide:
             continue
+        l0, l1, l2 = _closest_bary(T[j, 0], T[j, 1], T[j, 2], T[j, 3], T[j, 4], T[j, 5],
+                                   T[j, 6], T[j, 7], T[j, 8], x, y, zt + R)
+        pz = l0 * T[j, 2] + l1 * T[j, 5] + l2 * T[j, 8]
+        nzj = min(max((zt + R - pz) / R, _NZ_MIN), 1.0)
         if zt > best:
             best = zt
-        if zt < best - delta:
-            continue
+            nz_best = nzj
         f = faceT[j]
         pos = -1
         for q in range(m):
             if fo[i, q] == f:
                 pos = q
                 break
-        if pos >= 0:
-            if zt > zo[i, pos]:
-                zo[i, pos] = zt
-                tj[pos] = j
-        elif m < _K:
-            fo[i, m] = f
-            zo[i, m] = zt
-            tj[m] = j
+        if pos < 0 and m < _K:
+            pos = m
             m += 1
-        else:
+            fo[i, pos] = f
+            zo[i, pos] = -np.inf
+        elif pos < 0:
             lo = 0
             for q in range(1, m):
                 if zo[i, q] < zo[i, lo]:
                     lo = q
-            if zt > zo[i, lo]:
-                fo[i, lo] = f
-                zo[i, lo] = zt
-                tj[lo] = j
+            if zt <= zo[i, lo]:
+                continue
+            pos = lo
+            fo[i, pos] = f
+            zo[i, pos] = -np.inf
+        if zt > zo[i, pos]:
+            zo[i, pos] = zt
+            nzo[pos] = nzj
+            for d in range(3):
+                po[i, pos, d] = l0 * T[j, d] + l1 * T[j, 3 + d] + l2 * T[j, 6 + d]
+            for d in range(2):
+                uvo[i, pos, d] = l0 * uvT[j, 0, d] + l1 * uvT[j, 1, d] + l2 * uvT[j, 2, d]
     best_out[i] = best
     for q in range(m):
-        if zo[i, q] < best - delta:
+        if zo[i, q] < best - chord / nzo[q] - chord / nz_best - 1e-6:
             fo[i, q] = -1
-            continue
-        j = tj[q]
-        l0, l1, l2 = _closest_bary(T[j, 0], T[j, 1], T[j, 2], T[j, 3], T[j, 4], T[j, 5],
-                                   T[j, 6], T[j, 7], T[j, 8], x, y, zo[i, q] + R)
-        for d in range(3):
-            po[i, q, d] = l0 * T[j, d] + l1 * T[j, 3 + d] + l2 * T[j, 6 + d]
-        for d in range(2):
-            uvo[i, q, d] = l0 * uvT[j, 0, d] + l1 * uvT[j, 1, d] + l2 * uvT[j, 2, d]
 
 
 @njit(cache=True, parallel=True)
@@ -252,8 +260,9 @@ def _cand_serial(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, n
                   xy, delta, best_out, fo, zo, uvo, po)
 
 
-def _candidates(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT, xy, delta):
-    """Per query: mesh tip height and up to _K faces whose best triangle is within ``delta``.
+def _candidates(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT, xy, chord):
+    """Per query: mesh tip height and up to _K faces whose best triangle could hold the exact
+    maximum (within ``chord / nz`` of theirs and the best's contact normal).
 
     Returns best (N,) (-inf off the mesh), face (N, K) (-1 unused), zt (N, K) tip heights,
     uv (N, K, 2) and the contact point (N, K, 3) of each face's best triangle.
@@ -265,7 +274,7 @@ def _candidates(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny
     uvo = np.full((n, _K, 2), np.nan)
     po = np.full((n, _K, 3), np.nan)
     kernel = _cand_parallel if n >= jit.PARALLEL_MIN else _cand_serial
-    kernel(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT, xy, float(delta),
+    kernel(code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, ny, faceT, uvT, xy, float(chord),
            best, fo, zo, uvo, po)
     return best, fo, zo, uvo, po
 
@@ -414,11 +423,37 @@ class ExactCL:
         order = _match_rows(self.index.T[:, :9], part.triangles.reshape(-1, 9))
         self._faceT = np.ascontiguousarray(part.face_index[order].astype(np.int64))
         self._uvT = np.ascontiguousarray(part.uv[order])
-        self.chord = max(part.chord, mesh_deviation(part))
-        self.delta = 2.0 * self.chord + 1e-6
         self._faces = jit.pack_faces(part.surfaces, part.trims, part.face_edges)
+        self.surfaces, self.chord, self.disabled = self._check_faces()
         self._edges = jit.pack_edges(part.edges, self.R)
         self.stats = {"queries": 0, "face": 0, "edge": 0, "mesh": 0, "guard": 0}
+
+    def _check_faces(self):
+        """Compare every face with its triangulation: the nodes must lie on the surface at their
+        (u, v) (else the kernel surface is parameterised differently, e.g. a conversion, and the
+        face stays on the mesh), and the largest normal distance of the facets from the face is
+        the chord error the guard and the candidate margins use."""
+        part = self.part
+        FI, FF, FP, H, KN, TR, FE = self._faces
+        nf = len(part.surfaces)
+        node, dev = jit.face_deviation(FI, FP, H, KN, part.face_index.astype(np.int64), part.uv,
+                                       part.triangles, nf)
+        for f, s in enumerate(part.surfaces):
+            if s is not None and FI[f, 0] == 0:
+                node[f], dev[f] = _numpy_face_deviation(part, f)
+        surfaces = list(part.surfaces)
+        disabled = []
+        limit = max(2.0 * part.chord, 1e-3)
+        for f, s in enumerate(surfaces):
+            if s is not None and not (node[f] <= limit):   # nan/inf: no (u, v) on the nodes
+                if node[f] >= 0:  # -1: no triangle on this face
+                    log.warning("face %d (%s): triangulation nodes %.3g mm off the kernel surface at "
+                                "their (u, v); its CL stays on the mesh", f, part.kinds[f], node[f])
+                    disabled.append(f)
+                    surfaces[f] = None
+                    FI[f, 0] = 0
+        good = [dev[f] for f in range(nf) if surfaces[f] is not None and dev[f] >= 0]
+        return surfaces, max([part.chord] + good), disabled
 
     def drop(self, xy, *, floor: float = -np.inf) -> np.ndarray:
         """Tip heights (N,) of the ball at ``xy`` ((N, 2) mm) on the exact part; ``floor`` off it."""
@@ -438,7 +473,7 @@ class ExactCL:
                            np.full((n, 3), np.nan))
         best, fo, zo, uvo, po = _candidates(idx.code, R, idx.rc, idx.a, idx.cot, idx.H, idx.T, idx.start,
                                             idx.items, idx.box, idx.ox, idx.oy, idx.cell, idx.nx, idx.ny,
-                                            self._faceT, self._uvT, xy, self.delta)
+                                            self._faceT, self._uvT, xy, _GUARD * self.chord)
         hit = np.isfinite(best)
         zc = np.full(n, -np.inf)
         kind = np.full(n, MESH)
@@ -458,7 +493,7 @@ class ExactCL:
         # a mesh off its surface by `chord` along the normal moves a resting ball by chord / nz
         # vertically; the guard only catches a refinement that lost the contact altogether
         with np.errstate(invalid="ignore"):
-            nz = np.clip((zc - pt[:, 2]) / R, 0.01, 1.0)
+            nz = np.clip((zc - pt[:, 2]) / R, _NZ_MIN, 1.0)
         low = hit & ~(zc >= mesh_c - _GUARD * self.chord / np.where(np.isfinite(nz), nz, 1.0))
         self.stats["guard"] += int((low & np.isfinite(zc)).sum())
         zc = np.where(low, mesh_c, zc)
@@ -479,7 +514,7 @@ class ExactCL:
         fail_q, fail_f = [], []
         for f in np.unique(fidx):
             sel = np.flatnonzero(fidx == f)
-            s = self.part.surfaces[f]
+            s = self.surfaces[f]
             q_i = qi[sel]
             u0 = uvo[q_i, slot[sel], 0]
             v0 = uvo[q_i, slot[sel], 1]
@@ -563,27 +598,24 @@ def section_curvature(s: Surface, u, v, along):
     return np.where(reg, k, 0.0), np.where(reg, slope, 0.0), reg
 
 
-def mesh_deviation(part: ExactPart) -> float:
-    """Largest distance (mm) between the triangulation and its faces, probed at each triangle's
-    centroid and edge midpoints along the face normal (where a chord strays farthest); OCCT's linear deflection is a
-    target, and the measured value can exceed it by some 10 %."""
-    worst = 0.0
-    W = np.array([[1 / 3, 1 / 3, 1 / 3], [0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.5, 0.0, 0.5]])
-    for f, s in enumerate(part.surfaces):
-        if s is None:
-            continue
-        sel = np.flatnonzero(part.face_index == f)
-        if len(sel) == 0:
-            continue
-        uv = np.einsum("pk,tkd->tpd", W, part.uv[sel]).reshape(-1, 2)
-        xyz = np.einsum("pk,tkd->tpd", W, part.triangles[sel]).reshape(-1, 3)
-        ok = np.all(np.isfinite(uv), axis=1)
-        if not ok.any():
-            continue
-        u0, u1, v0, v1 = s.domain
-        u = np.clip(uv[ok, 0], u0, u1)
-        v = np.clip(uv[ok, 1], v0, v1)
-        # the normal component: the tangential one only says the (u, v) midpoint moved along
-        d = np.abs(np.einsum("kd,kd->k", s.evaluate(u, v) - xyz[ok], s.normals(u, v)))
-        worst = max(worst, float(d.max()))
-    return worst
+def _numpy_face_deviation(part: ExactPart, f: int):
+    """(node error, normal chord error) of one face the compiled code does not evaluate."""
+    s = part.surfaces[f]
+    sel = np.flatnonzero(part.face_index == f)
+    if len(sel) == 0:
+        return -1.0, -1.0
+    W = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [1 / 3, 1 / 3, 1 / 3], [0.5, 0.5, 0.0],
+                  [0.0, 0.5, 0.5], [0.5, 0.0, 0.5]])
+    uv = np.einsum("pk,tkd->tpd", W, part.uv[sel]).reshape(-1, 7, 2)
+    xyz = np.einsum("pk,tkd->tpd", W, part.triangles[sel]).reshape(-1, 7, 3)
+    if not np.all(np.isfinite(uv)):
+        return np.inf, -1.0
+    u0, u1, v0, v1 = s.domain
+    u = np.clip(uv[..., 0].ravel(), u0, u1)
+    v = np.clip(uv[..., 1].ravel(), v0, v1)
+    e = (s.evaluate(u, v) - xyz.reshape(-1, 3)).reshape(-1, 7, 3)
+    node = float(np.linalg.norm(e[:, :3], axis=2).max())
+    # the normal component: a tangential one only says the (u, v) midpoint moved along
+    n = s.normals(u, v).reshape(-1, 7, 3)
+    dev = float(np.abs(np.einsum("tpd,tpd->tp", e[:, 3:], n[:, 3:])).max())
+    return node, dev

@@ -688,3 +688,68 @@ def edges_for(xy, R, qs, fs, FI, FE, EI, EF, EH, EK, ET, EP, gsteps, zc, kind, f
         seen = np.zeros(65, dtype=np.int64)
         _face_edges(i, f, xy[i, 0], xy[i, 1], R, FI, FE, EI, EF, EH, EK, ET, EP, gsteps, B, P, eo,
                     zc, kind, face, uu, vv, pt, seen)
+
+
+@njit(cache=True, parallel=True)
+def face_deviation(FI, FP, H, KN, face_of, uv, tris, nfaces):
+    """Per compiled face: the largest distance from a triangulation node to the surface point at
+    its (u, v), and the largest normal distance of a triangle's centroid and edge midpoints from
+    the surface at their interpolated (u, v). Faces not compiled (or with no triangle) get -1.
+
+    Returns (node_err (F,), chord (F,)).
+    """
+    m = tris.shape[0]
+    node = np.full((m,), -1.0)
+    dev = np.full((m,), -1.0)
+    for j in prange(m):
+        f = face_of[j]
+        if FI[f, _CODE] == 0:
+            continue
+        D = np.empty((6, 3))
+        worst_n = 0.0
+        worst_d = 0.0
+        for k in range(7):
+            # nodes 0..2, then the centroid and the three edge midpoints
+            w0 = w1 = w2 = 0.0
+            if k < 3:
+                if k == 0:
+                    w0 = 1.0
+                elif k == 1:
+                    w1 = 1.0
+                else:
+                    w2 = 1.0
+            elif k == 3:
+                w0 = w1 = w2 = 1.0 / 3.0
+            elif k == 4:
+                w0 = w1 = 0.5
+            elif k == 5:
+                w1 = w2 = 0.5
+            else:
+                w0 = w2 = 0.5
+            u = w0 * uv[j, 0, 0] + w1 * uv[j, 1, 0] + w2 * uv[j, 2, 0]
+            v = w0 * uv[j, 0, 1] + w1 * uv[j, 1, 1] + w2 * uv[j, 2, 1]
+            if not (math.isfinite(u) and math.isfinite(v)):
+                worst_n = np.inf
+                continue
+            _eval_face(FI, FP, H, KN, f, u, v, D)
+            ex = D[0, 0] - (w0 * tris[j, 0, 0] + w1 * tris[j, 1, 0] + w2 * tris[j, 2, 0])
+            ey = D[0, 1] - (w0 * tris[j, 0, 1] + w1 * tris[j, 1, 1] + w2 * tris[j, 2, 1])
+            ez = D[0, 2] - (w0 * tris[j, 0, 2] + w1 * tris[j, 1, 2] + w2 * tris[j, 2, 2])
+            if k < 3:
+                worst_n = max(worst_n, math.sqrt(ex * ex + ey * ey + ez * ez))
+            else:
+                nx, ny, nz = _cross(D[1, 0], D[1, 1], D[1, 2], D[2, 0], D[2, 1], D[2, 2])
+                ln = math.sqrt(nx * nx + ny * ny + nz * nz)
+                if ln > 0.0:
+                    worst_d = max(worst_d, abs(ex * nx + ey * ny + ez * nz) / ln)
+        node[j] = worst_n
+        dev[j] = worst_d
+    node_f = np.full(nfaces, -1.0)
+    dev_f = np.full(nfaces, -1.0)
+    for j in range(m):
+        f = face_of[j]
+        if node[j] > node_f[f]:
+            node_f[f] = node[j]
+        if dev[j] > dev_f[f]:
+            dev_f[f] = dev[j]
+    return node_f, dev_f
