@@ -88,32 +88,37 @@ class Segments:
 
     def bboxes(self) -> np.ndarray:
         """Exact ``(S, 4)`` boxes ``[xmin, ymin, xmax, ymax]`` (arcs include their extreme points)."""
-        xmin = np.minimum(self.x0, self.x1)
-        xmax = np.maximum(self.x0, self.x1)
-        ymin = np.minimum(self.y0, self.y1)
-        ymax = np.maximum(self.y0, self.y1)
-        if np.any(self.arc):
-            for k, ang in enumerate((0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)):
-                inside = self.arc & _angle_in_sweep(ang, self.a0, self.sw)
-                if k == 0:
-                    xmax = np.where(inside, self.cx + self.r, xmax)
-                elif k == 1:
-                    ymax = np.where(inside, self.cy + self.r, ymax)
-                elif k == 2:
-                    xmin = np.where(inside, self.cx - self.r, xmin)
-                else:
-                    ymin = np.where(inside, self.cy - self.r, ymin)
-        return np.stack([xmin, ymin, xmax, ymax], axis=1)
+        return _bboxes(self.x0, self.y0, self.x1, self.y1, self.arc, self.cx, self.cy, self.r, self.a0, self.sw)
 
     def columns(self):
         return (self.x0, self.y0, self.x1, self.y1, self.arc, self.cx, self.cy, self.r,
                 self.a0, self.sw)
 
 
-def _angle_in_sweep(ang, a0, sw):
-    """Whether angle ``ang`` lies on the arcs starting at ``a0`` with signed sweep ``sw``."""
-    delta = np.where(sw >= 0, ang - a0, a0 - ang) % TWO_PI
-    return delta <= np.abs(sw)
+@njit(cache=True)
+def _bboxes(x0, y0, x1, y1, arc, cx, cy, r, a0, sw):
+    n = len(x0)
+    out = np.empty((n, 4))
+    for i in range(n):
+        out[i, 0] = min(x0[i], x1[i])
+        out[i, 1] = min(y0[i], y1[i])
+        out[i, 2] = max(x0[i], x1[i])
+        out[i, 3] = max(y0[i], y1[i])
+        if arc[i]:
+            asw = abs(sw[i])
+            for q in range(4):
+                ang = 0.5 * math.pi * q
+                delta = (ang - a0[i]) % TWO_PI if sw[i] >= 0 else (a0[i] - ang) % TWO_PI
+                if delta <= asw:
+                    if q == 0:
+                        out[i, 2] = cx[i] + r[i]
+                    elif q == 1:
+                        out[i, 3] = cy[i] + r[i]
+                    elif q == 2:
+                        out[i, 0] = cx[i] - r[i]
+                    else:
+                        out[i, 1] = cy[i] - r[i]
+    return out
 
 
 def segments_of(contours) -> tuple[Segments, np.ndarray]:
@@ -1389,25 +1394,31 @@ def cluster_points(px, py, join):
     sk = key[order]
     parent = np.arange(n)
     jj2 = join * join
-    for i in range(n):
-        for dx in range(-1, 2):
-            k0 = (ix[i] + dx) * ny + iy[i]
-            p = np.searchsorted(sk, k0)
-            while p < n and sk[p] <= k0 + 2:
-                j = order[p]
+    # sweep the points in key order; the neighbour cells of the rows below, at and above start
+    # at keys that only grow, so one forward pointer per row finds them
+    ptr = np.zeros(3, dtype=np.int64)
+    for ps in range(n):
+        i = order[ps]
+        for r in range(3):
+            k0 = sk[ps] + (r - 1) * ny - 1
+            p = ptr[r]
+            while p < n and sk[p] < k0:
                 p += 1
-                if j <= i:
-                    continue
-                ddx = px[j] - px[i]
-                ddy = py[j] - py[i]
-                if ddx * ddx + ddy * ddy <= jj2:
-                    a = _find(parent, i)
-                    b = _find(parent, j)
-                    if a != b:
-                        if a < b:
-                            parent[b] = a
-                        else:
-                            parent[a] = b
+            ptr[r] = p
+            while p < n and sk[p] <= k0 + 2:
+                if p > ps:
+                    j = order[p]
+                    ddx = px[j] - px[i]
+                    ddy = py[j] - py[i]
+                    if ddx * ddx + ddy * ddy <= jj2:
+                        a = _find(parent, i)
+                        b = _find(parent, j)
+                        if a != b:
+                            if a < b:
+                                parent[b] = a
+                            else:
+                                parent[a] = b
+                p += 1
     lab = np.full(n, -1, dtype=np.int64)
     nl = 0
     for i in range(n):

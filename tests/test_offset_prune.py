@@ -204,3 +204,21 @@ def test_arc_angle_test_and_trig_free_rejection():
         x1, y1 = r * math.cos(a0 + sw), r * math.sin(a0 + sw)
         if _off_arc(px, py, x0, y0, x1, y1, sw, 2 * eps):
             assert got == -1.0
+
+
+def test_segment_boxes_are_exact():
+    """Boxes hold every point of their segment and are touched by it (arcs: their extreme points)."""
+    rng = np.random.default_rng(5)
+    n = 200
+    p0 = rng.uniform(-10, 10, (n, 2))
+    p1 = p0 + rng.normal(0, 3, (n, 2))
+    bu = np.where(rng.random(n) < 0.7, rng.uniform(-3, 3, n), 0.0)
+    segs = Segments.from_bulges(p0, p1, bu)
+    bb = segs.bboxes()
+    f = np.linspace(0, 1, 2001)
+    for i in range(n):
+        pts = segs.point_at(np.full(len(f), i), f)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        step = segs.lengths()[i] / (len(f) - 1)
+        assert np.all(lo >= bb[i, :2] - 1e-12) and np.all(hi <= bb[i, 2:] + 1e-12)
+        assert np.all(lo - bb[i, :2] <= step * step + 1e-12) and np.all(bb[i, 2:] - hi <= step * step + 1e-12)
