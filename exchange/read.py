@@ -121,12 +121,15 @@ def step_length_units(text: str) -> str:
     import re
 
     found: list[str] = []
+    seen: set = set()
     for m in re.finditer(r"GLOBAL_UNIT_ASSIGNED_CONTEXT\s*\(\s*\(([^)]*)\)", text):
         for ref in re.findall(r"#(\d+)", m.group(1)):
-            ent = re.search(r"#%s\s*=\s*(.*?);" % ref, text, re.S)
-            if not ent or "LENGTH_UNIT" not in ent.group(1).upper():
+            if ref in seen:
                 continue
-            body = ent.group(1)
+            seen.add(ref)
+            body = _entity_body(text, ref)
+            if body is None or "LENGTH_UNIT" not in body.upper():
+                continue
             cbu = re.search(r"CONVERSION_BASED_UNIT\s*\(\s*'([^']*)'", body, re.I)
             if cbu:
                 name = cbu.group(1).strip().upper()
@@ -136,6 +139,26 @@ def step_length_units(text: str) -> str:
             if si:
                 found.append(_SI_LENGTH.get(si.group(1).upper(), si.group(1).strip(".").upper() + " METRE"))
     return ",".join(dict.fromkeys(found))
+
+
+def _entity_body(text: str, ref: str) -> str | None:
+    """The text between ``#ref =`` and the next ``;`` (the first such definition), or None.
+
+    STEP ids are defined once. Candidates are found with ``str.find`` (first at line starts)
+    and matched in place: a regular-expression search for each reference would rescan the
+    file from its start (milliseconds on a large file).
+    """
+    import re
+
+    pat = re.compile(r"#%s\s*=\s*(.*?);" % ref, re.S)
+    for key, skip in (("\n#" + ref, 1), ("#" + ref, 0)):  # a line of its own first: where writers put them
+        i = text.find(key)
+        while i >= 0:
+            m = pat.match(text, i + skip)
+            if m:
+                return m.group(1)
+            i = text.find(key, i + 1)
+    return None
 
 
 def iges_global_section(text: str) -> list[str]:
