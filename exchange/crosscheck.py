@@ -17,6 +17,14 @@ Import paths:
 Global OCCT state is pinned around each import (:func:`exchange._occt.occt_session`):
 ``xstep.cascade.unit`` is set to MM before each one and the messenger's trace level that
 importing cadquery lowers is restored, so neither import can influence the other.
+
+Cost. On a machine with an idle CPU, a file of :data:`PARALLEL_MIN_BYTES` or more has its
+cadquery side (import + measure) run in a forked child while build123d's runs here. Otherwise
+both run here, one after the other, and the second measure reuses the figures of whatever the
+two imports produced with identical OCCT content (a whole shape, or a placed part of an
+assembly; see ``memo`` of :func:`exchange.measure.measure`): identical content has identical
+figures, so the work is saved and the comparison is not. Counts and surface types are always
+computed per import, and everything that differs in any way is measured again.
 """
 from __future__ import annotations
 
