@@ -57,6 +57,8 @@ FACE, EDGE, MESH = 0, 1, 2
 _K = 8
 #: contact normals flatter than this count as this steep in the candidate margins
 _NZ_MIN = 0.05
+#: mesh contacts of one face closer than this (x R) are one contact site
+_SITE = 0.5
 #: Newton converged when the ball centre's xy is this close to the query (mm)
 _RESIDUAL = 1e-10
 _NEWTON_STEPS = 30
@@ -205,17 +207,34 @@ def _cand_one(i, code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, n
             continue
         l0, l1, l2 = _closest_bary(T[j, 0], T[j, 1], T[j, 2], T[j, 3], T[j, 4], T[j, 5],
                                    T[j, 6], T[j, 7], T[j, 8], x, y, zt + R)
+        px = l0 * T[j, 0] + l1 * T[j, 3] + l2 * T[j, 6]
+        py = l0 * T[j, 1] + l1 * T[j, 4] + l2 * T[j, 7]
         pz = l0 * T[j, 2] + l1 * T[j, 5] + l2 * T[j, 8]
         nzj = min(max((zt + R - pz) / R, _NZ_MIN), 1.0)
         if zt > best:
             best = zt
             nz_best = nzj
         f = faceT[j]
+        # one slot per face and contact site: a ball bridging a valley of one face touches
+        # it at two sites, each with its own local maximum (Newton finds the one it starts at)
         pos = -1
+        same = 0
+        low = -1
         for q in range(m):
             if fo[i, q] == f:
-                pos = q
-                break
+                same += 1
+                if low < 0 or zo[i, q] < zo[i, low]:
+                    low = q
+                ddx = po[i, q, 0] - px
+                ddy = po[i, q, 1] - py
+                ddz = po[i, q, 2] - pz
+                if ddx * ddx + ddy * ddy + ddz * ddz <= (_SITE * R) ** 2:
+                    pos = q
+                    break
+        if pos < 0 and same >= 2:
+            if zt <= zo[i, low]:
+                continue
+            pos = low
         if pos < 0 and m < _K:
             pos = m
             m += 1
@@ -525,8 +544,13 @@ class ExactCL:
             if ok.any() and len(self.part.trims[f]):
                 ok[ok] = _inside_trim(np.ascontiguousarray(u_f[ok]), np.ascontiguousarray(v_f[ok]),
                                       self.part.trims[f])
-            better = ok & (z_f > zc[q_i])
-            qb = q_i[better]   # one slot per face and query: no repeats
+            better = np.flatnonzero(ok & (z_f > zc[q_i]))
+            # a query may hold two contact sites on one face: keep its higher answer
+            order = np.lexsort((-z_f[better], q_i[better]))
+            better = better[order]
+            _, first = np.unique(q_i[better], return_index=True)
+            better = better[first]
+            qb = q_i[better]
             zc[qb] = z_f[better]
             kind[qb] = FACE
             face[qb] = f

@@ -287,3 +287,36 @@ def test_cli_exact_refused_where_it_cannot_apply(tmp_path):
 def test_cli_help_explains_exact():
     r = _toolpath(["--help"])
     assert r.exit_code == 0 and "--exact / --mesh" in r.output and "default" in r.output
+
+
+def _valley_face(EPS=0.004):
+    """One B-spline face z = 0.5 x² + EPS x³ (x in [-4, 4], y in [-5, 5]): a valley narrower
+    than a 6 mm ball, which rests on both of its flanks at nearly the same height: which flank
+    holds the contact depends on the mesh, within its chord error, unless both are tried."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.GeomAPI import GeomAPI_PointsToBSplineSurface
+    from OCP.gp import gp_Pnt
+    from OCP.TColgp import TColgp_Array2OfPnt
+
+    xs, ys = np.linspace(-4, 4, 41), np.linspace(-5, 5, 11)
+    pts = TColgp_Array2OfPnt(1, len(xs), 1, len(ys))
+    for i, x in enumerate(xs):
+        for j, y in enumerate(ys):
+            pts.SetValue(i + 1, j + 1, gp_Pnt(x, y, 0.5 * x * x + EPS * x ** 3))
+    surf = GeomAPI_PointsToBSplineSurface(pts, 3, 8).Surface()
+    return BRepBuilderAPI_MakeFace(surf, 1e-7).Face()
+
+
+def test_ball_bridging_a_valley_of_one_face():
+    """A ball resting on two sites of one face: the centre is R from the face, never closer
+    (the candidate search keeps up to two contact sites per face; with this mesh the best
+    triangle already sits at the higher site, so the test holds the answer, not the rule)."""
+    face = _valley_face()
+    part = exact_part(face, linear=0.05)
+    cl = ExactCL(part, Ball(2 * R))
+    X, Y = np.meshgrid(np.linspace(-0.3, 0.3, 13), np.linspace(-2, 2, 5))
+    xy = np.column_stack([X.ravel(), Y.ravel()])
+    c = cl.contact(xy)
+    assert np.all(c.kind == FACE)
+    d = _ocp_distance(face, np.column_stack([xy, c.z + R]), reach=R + 0.01)
+    assert np.all(d >= R - 1e-6) and np.abs(d - R).max() <= 1e-6, (d - R)
