@@ -261,7 +261,7 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     # come closer than |d|; only the others need the global grid query
     from cam.seg2d import local_distance
 
-    near = local_distance(probes, bsegs, bowner, gen[owner], bclosed, k=6, stop=ad - ctol)
+    near = local_distance(probes, bsegs, bowner, gen[owner], bclosed, k=2, stop=ad - ctol)
     dmin = near.copy()
     rest = np.nonzero(near >= ad - ctol)[0]
     if len(rest):
@@ -425,8 +425,8 @@ def offset(contour: Contour, distance: float, *, tol: float = tolerances.OFFSET_
 
     Notes
     -----
-    A closed contour must be simple (not cross itself); a self-crossing one is logged as a
-    warning and its offset may miss pieces.
+    The contour must be simple (not cross itself); a self-crossing one is logged as a warning
+    and its offset may miss pieces or keep wrong ones.
     """
     tol = _check_tol(tol)
     d = float(distance)
@@ -440,19 +440,20 @@ def offset(contour: Contour, distance: float, *, tol: float = tolerances.OFFSET_
         return []
     if d == 0.0:
         return [c]
-    if not c.closed:
-        raw = [raw_offset(c, d)]
-        pieces = _trim_and_stitch(raw, [c], d, tol=tol, closed=False, scale=scale)
-        _strict_check(pieces, [c], d, tol)
-        return pieces
     if tolerances.STRICT or len(c) <= 5000:
         from cam.seg2d import self_intersections
 
         hits = self_intersections(c)
         if len(hits):
-            # the result is then undefined (trimming assumes a simple boundary): say so, don't fail
+            # the result is then undefined (trimming assumes a simple curve; an open one changes
+            # sides where it crosses itself): say so, don't fail
             log.warning("offset: the contour crosses itself at (%.6g, %.6g); the result may be "
                         "incomplete", hits[0, 0], hits[0, 1])
+    if not c.closed:
+        raw = [raw_offset(c, d)]
+        pieces = _trim_and_stitch(raw, [c], d, tol=tol, closed=False, scale=scale)
+        _strict_check(pieces, [c], d, tol)
+        return pieces
     flip = not c.is_ccw
     cc = c.reversed() if flip else c
     pieces = offset_many([cc], d, tol=tol, _oriented=True)

@@ -607,6 +607,8 @@ def _arc_arc(c1x, c1y, r1, a01, sw1, x01, y01, x11, y11,
 
 @njit(cache=True)
 def _pair_intersections(i, j, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, eps, out):
+    if (arc[i] and r[i] == 0.0) or (arc[j] and r[j] == 0.0):
+        return 0  # an arc of zero length (zero chord, any bulge) meets nothing
     if arc[i] and arc[j]:
         return _arc_arc(cx[i], cy[i], r[i], a0[i], sw[i], x0[i], y0[i], x1[i], y1[i],
                         cx[j], cy[j], r[j], a0[j], sw[j], x0[j], y0[j], x1[j], y1[j], eps, out)

@@ -457,3 +457,24 @@ def test_random_simple_polygons_with_arcs_vs_clipper(seed):
         assert sum(p.signed_area for p in pieces) == pytest.approx(
             sum(ring_area(x) for x in ref), abs=3e-4 * (c.length + 2 * np.pi * abs(d)) + 1e-6)
         done += 1
+
+
+def test_zero_length_arcs_do_not_break_the_crossing_search():
+    """A zero chord with a bulge (an arc of radius 0) touches nothing and raises nothing."""
+    from cam.seg2d import self_intersections
+
+    c = Contour([[0, 0], [4, 0], [4, 0], [4, 3], [0, 3]], [0, 0.5, 0, 0, 0])
+    # the segments on either side of the empty one touch at the doubled vertex, nothing else
+    np.testing.assert_allclose(self_intersections(c), [[4.0, 0.0]], atol=1e-12)
+    (p,) = offset(c, 1.0)
+    assert p.area == pytest.approx(12 + 2 * 7 + math.pi, abs=1e-9)
+
+
+def test_self_crossing_open_curve_is_reported(caplog):
+    figure8 = Contour.from_points([[0, 0], [4, 4], [4, 0], [0, 4]], closed=False)
+    with caplog.at_level("WARNING", logger="cam.offset"):
+        try:
+            offset(figure8, 0.3)
+        except Exception:  # STRICT mode may also refuse the ill-defined result
+            pass
+    assert "crosses itself" in caplog.text
