@@ -42,7 +42,7 @@ import numpy as np
 from numba import njit, prange
 
 from cam.cutters import Ball, Cutter
-from cam.dropcutter import MeshIndex, _bound, _cell_of, _triangle
+from cam.dropcutter import _NZ, MeshIndex, _bound, _cell_of, _triangle
 from cam.errors import InvalidInput
 from cam import exact_jit as jit
 from cam.surfaces import Surface
@@ -55,8 +55,12 @@ log = logging.getLogger(__name__)
 FACE, EDGE, MESH = 0, 1, 2
 #: most faces considered per query
 _K = 8
-#: contact normals flatter than this count as this steep in the candidate margins
-_NZ_MIN = 0.05
+#: contact normals steeper than this (nz below it, ~78 degrees) count as this steep in the
+#: candidate margins: wider margins bring in hundreds of steep thread facets per query on a
+#: finely meshed screw for no contact ever found there
+_NZ_MIN = 0.2
+#: the same for the guard (a safety net: wide is cheap there)
+_GUARD_NZ_MIN = 0.05
 #: mesh contacts of one face closer than this (x R) are one contact site
 _SITE = 0.5
 #: Newton converged when the ball centre's xy is this close to the query (mm)
@@ -186,34 +190,52 @@ def _cand_one(i, code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, n
     c = _cell_of(x, y, ox, oy, cs, nx, ny)
     if c < 0:
         return
-    # a mesh `chord` off its face along the normal moves a ball resting there by chord / nz
-    # vertically: a face may beat the best triangle when its own triangle is within
-    # chord / nz_face + chord / nz_best of it; the scan stops at the widest such margin
-    wide = 2.0 * chord / _NZ_MIN + 1e-6
-    nzo = np.ones(_K)
+    # pass 1: the mesh drop-cutter answer and the slope of its contact
     best = -np.inf
-    nz_best = 1.0
+    jb = -1
+    for k in range(start[c], start[c + 1]):
+        if box[k, 0] <= best:
+            break
+        if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
+            continue
+        if _bound(code, R, rc, a, cot, box, k, x, y) <= best:
+            continue
+        zt = _triangle(code, R, rc, a, cot, H, T, items[k], x, y)
+        if zt > best:
+            best = zt
+            jb = items[k]
+    if jb < 0:
+        return
+    l0, l1, l2 = _closest_bary(T[jb, 0], T[jb, 1], T[jb, 2], T[jb, 3], T[jb, 4], T[jb, 5],
+                               T[jb, 6], T[jb, 7], T[jb, 8], x, y, best + R)
+    pz = l0 * T[jb, 2] + l1 * T[jb, 5] + l2 * T[jb, 8]
+    nz_best = min(max((best + R - pz) / R, _NZ_MIN), 1.0)
+    # pass 2: a mesh `chord` off its face along the normal moves a ball resting there by
+    # chord / nz vertically, so a face may beat the best triangle when its own triangle is
+    # within chord / nz_best + chord / nz_face of it (nz_face from the facet, as a cheap
+    # bound before the triangle is solved, and from the contact after)
+    base = chord / nz_best + 1e-6
+    wide = base + chord / _NZ_MIN
+    nzo = np.ones(_K)
     m = 0
     for k in range(start[c], start[c + 1]):
         if box[k, 0] <= best - wide:
             break  # highest first: nothing further down comes within the margin
         if x < box[k, 1] or x > box[k, 2] or y < box[k, 3] or y > box[k, 4]:
             continue
-        if _bound(code, R, rc, a, cot, box, k, x, y) <= best - wide:
-            continue
         j = items[k]
+        margin = base + chord / max(T[j, _NZ], _NZ_MIN)
+        if _bound(code, R, rc, a, cot, box, k, x, y) <= best - margin:
+            continue
         zt = _triangle(code, R, rc, a, cot, H, T, j, x, y)
-        if zt == -np.inf or zt < best - wide:
+        if zt == -np.inf or zt < best - margin:
             continue
         l0, l1, l2 = _closest_bary(T[j, 0], T[j, 1], T[j, 2], T[j, 3], T[j, 4], T[j, 5],
                                    T[j, 6], T[j, 7], T[j, 8], x, y, zt + R)
         px = l0 * T[j, 0] + l1 * T[j, 3] + l2 * T[j, 6]
         py = l0 * T[j, 1] + l1 * T[j, 4] + l2 * T[j, 7]
         pz = l0 * T[j, 2] + l1 * T[j, 5] + l2 * T[j, 8]
-        nzj = min(max((zt + R - pz) / R, _NZ_MIN), 1.0)
-        if zt > best:
-            best = zt
-            nz_best = nzj
+        nzj = min(max((zt + R - pz) / R, _NZ_MIN), 1.0, max(T[j, _NZ], _NZ_MIN))
         f = faceT[j]
         # one slot per face and contact site: a ball bridging a valley of one face touches
         # it at two sites, each with its own local maximum (Newton finds the one it starts at)
@@ -259,7 +281,7 @@ def _cand_one(i, code, R, rc, a, cot, H, T, start, items, box, ox, oy, cs, nx, n
                 uvo[i, pos, d] = l0 * uvT[j, 0, d] + l1 * uvT[j, 1, d] + l2 * uvT[j, 2, d]
     best_out[i] = best
     for q in range(m):
-        if zo[i, q] < best - chord / nzo[q] - chord / nz_best - 1e-6:
+        if zo[i, q] < best - base - chord / nzo[q]:
             fo[i, q] = -1
 
 
@@ -512,7 +534,7 @@ class ExactCL:
         # a mesh off its surface by `chord` along the normal moves a resting ball by chord / nz
         # vertically; the guard only catches a refinement that lost the contact altogether
         with np.errstate(invalid="ignore"):
-            nz = np.clip((zc - pt[:, 2]) / R, _NZ_MIN, 1.0)
+            nz = np.clip((zc - pt[:, 2]) / R, _GUARD_NZ_MIN, 1.0)
         low = hit & ~(zc >= mesh_c - _GUARD * self.chord / np.where(np.isfinite(nz), nz, 1.0))
         self.stats["guard"] += int((low & np.isfinite(zc)).sum())
         zc = np.where(low, mesh_c, zc)
