@@ -476,12 +476,13 @@ def measure(shape, *, memo: dict | None = None) -> Measure:
     ----------
     shape : OCP.TopoDS.TopoDS_Shape
     memo : dict, optional, keyword-only
-        Figures already measured, keyed by :func:`content_key`: a shape (or a placed part)
-        whose content equals one measured before gets that one's figures, which the same
-        computation on the same content would give again; anything that differs in any way
-        is measured. ``crosscheck`` passes one dict to both imports of a file, so where the
-        two libraries produced identical shapes the work is done once. Counts and surface
-        types are always computed.
+        Figures already measured, keyed by :func:`content_key`: a part whose content equals
+        one measured before gets that one's volume, area and validity, and a shape made of
+        the same parts at the same placements (exact location chains, in any grouping) gets
+        that one's box -- what the same computation on the same content would give again.
+        Anything that differs in any way is measured. ``crosscheck`` passes one dict to both
+        imports of a file, so what the two libraries produced identically is measured once.
+        Counts and surface types are always computed.
 
     Returns
     -------
@@ -502,8 +503,27 @@ def measure(shape, *, memo: dict | None = None) -> Measure:
         raise ExchangeError(f"OCCT could not measure the shape: {' '.join(str(e).split()) or type(e).__name__}") from e
 
 
+def _placement_key(loc) -> bytes:
+    """The exact elementary placements of a location chain (with their powers), as bytes.
+
+    Equal chains compose to bit-identical transformations everywhere OCCT applies them;
+    equal composed matrices alone would not guarantee that for sub-shapes placed below.
+    """
+    import struct
+
+    out = []
+    while not loc.IsIdentity():
+        t = loc.FirstDatum().Transformation()
+        vals = [t.ScaleFactor()] + [t.Value(i, j) for i in (1, 2, 3) for j in (1, 2, 3, 4)]
+        out.append(struct.pack("<2i13d", int(t.Form().value), loc.FirstPower(), *vals))
+        loc = loc.NextLocation()
+    return b"".join(out)
+
+
 def _measure(shape, memo: dict | None) -> Measure:
     """:func:`measure` without the translation of OCCT failures."""
+    import hashlib
+
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopTools import TopTools_IndexedMapOfShape
 
@@ -512,25 +532,23 @@ def _measure(shape, memo: dict | None) -> Measure:
     with quiet_stdout():
         counts = {k: count(shape, k) for k in COUNT_FIELDS}
         types = surface_types(shape)
-        whole = None
-        if memo is not None:
-            whole = ("shape", content_key(shape))
-            if whole in memo:
-                vol, ar, box, valid = memo[whole]
-                return Measure(**counts, volume_mm3=vol, area_mm2=ar, bbox_mm=list(box) if box else None,
-                               valid=valid, surface_types=types)
-        leaves = _leaves(shape)
         protos = TopTools_IndexedMapOfShape()
         cache: dict = {}
+        keys: dict = {}
+        placed = []
         vol = ar = 0.0
         valid = True
-        for leaf in leaves:
+        for leaf in _leaves(shape):
             _, _, rigid = _rotation(leaf.Location())
+            proto = leaf.Located(TopLoc_Location())
+            key = (protos.Add(proto), int(leaf.Orientation()))
+            if memo is not None:
+                if key not in keys:
+                    keys[key] = content_key(proto)
+                placed.append(keys[key] + _placement_key(leaf.Location()))
             if rigid:
-                proto = leaf.Located(TopLoc_Location())
-                key = (protos.Add(proto), int(leaf.Orientation()))
                 if key not in cache:
-                    part = ("part", content_key(proto)) if memo is not None and len(leaves) > 1 else None
+                    part = None if memo is None else ("part", keys[key])
                     if part is not None and part in memo:
                         cache[key] = memo[part]
                     else:
@@ -543,8 +561,15 @@ def _measure(shape, memo: dict | None) -> Measure:
             vol += v
             ar += a
             valid = valid and ok
-        box = optimal_box(shape)
-        if whole is not None:
-            memo[whole] = (float(vol), float(ar), None if box is None else tuple(box), valid)
+        # The box is the union over every placed face, edge and vertex: the same placed
+        # pieces (in any grouping or order) give the same box.
+        whole = None if memo is None else ("box", hashlib.sha256(b"|".join(sorted(placed))).digest())
+        if whole is not None and whole in memo:
+            box = memo[whole]
+            box = None if box is None else list(box)
+        else:
+            box = optimal_box(shape)
+            if whole is not None:
+                memo[whole] = None if box is None else tuple(box)
         return Measure(**counts, volume_mm3=float(vol), area_mm2=float(ar), bbox_mm=box, valid=valid,
                        surface_types=types)

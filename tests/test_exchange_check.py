@@ -62,7 +62,7 @@ def test_content_key_sees_every_difference():
     assert content_key(copy) != content_key(box)  # tolerance
 
 
-def test_memo_reuses_only_identical_parts():
+def test_memo_reuses_only_identical_parts(monkeypatch):
     """Same part placed elsewhere: reused (figures move with it); a part 1e-9 longer: measured again."""
     from exchange.measure import measure
     from exchange.read import _compound
@@ -70,12 +70,23 @@ def test_memo_reuses_only_identical_parts():
     memo: dict = {}
     first = measure(_compound([_box(), _moved(_box(), 5.0)]), memo=memo)
     assert math.isclose(first.volume_mm3, 12.0, rel_tol=1e-12)
-    assert len(memo) == 2  # the whole shape and its one distinct part
+    assert sorted(k[0] for k in memo) == ["box", "part"]  # one distinct part, one box
     other = _compound([_box(), _moved(_box(1.0 + 1e-9, 2.0, 3.0), 9.0)])
     got, fresh = measure(other, memo=memo), measure(other)
     assert got == fresh
     assert got.bbox_mm[3] == pytest.approx(10.0 + 1e-9, abs=1e-12)
     assert got.volume_mm3 == fresh.volume_mm3 != first.volume_mm3
+
+    b = _box()
+    regrouped = _compound([_compound([b]), _moved(b, 5.0)])  # the first parts and placements, nested otherwise
+    fresh = measure(regrouped)
+    import exchange.measure as M
+
+    def no_box(shape, **kw):
+        raise AssertionError("the box should come from the memo")
+
+    monkeypatch.setattr(M, "optimal_box", no_box)
+    assert measure(regrouped, memo=memo) == fresh == first
 
 
 def test_memo_does_not_hide_a_solid_brought_in_twice(monkeypatch):
