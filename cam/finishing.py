@@ -17,6 +17,12 @@ chord error against the CL surface is below ``tolerance``.
   so the spacing of the next pass is set from the local slope and curvature of that offset
   surface across the pass (:func:`cam.scallop.stepover_for_cusp`), the smallest over the pass.
 
+Exact B-rep (``exact=``, ball cutters): raster and scallop passes then sample the ball-centre
+surface of the exact part (:class:`cam.exact_cl.ExactCL`: the upper envelope of the trimmed
+offset faces, edge pipes and vertex spheres) instead of the mesh's, so the finish carries no
+chord error of the tessellation, and the scallop spacing takes the face's own slope and
+section curvature (Meusnier) where the ball rests inside a face.
+
 Boundary: by default the part's silhouette (a pass is cut only where the cutter touches the
 mesh); with ``region`` only where the cutter axis is inside that closed polygon / Contour.
 Linking: a pass starts and ends with a rapid at ``safe_z`` and a plunge at the ``plunge`` feed
