@@ -20,6 +20,11 @@ closer than ``|d|`` to another part of the base). The kept slices are stitched a
 points into pieces. Lines stay lines and arcs stay arcs, so line/arc input gives an exact
 line/arc result.
 
+Speed: what is provably closer than ``|d|`` to the base (raw segments inside a disc about a
+nearby base vertex or next to a base line, and the ends of raw segments inside such discs)
+cannot bound a kept slice, so it is left out of the crossing search before it starts; on dense
+input most crossings lie there. This changes no result (``tests/test_offset_prune.py``).
+
 An empty result is an answer (e.g. shrinking a circle of radius 10 by 10.5), not an error.
 """
 from __future__ import annotations
