@@ -661,5 +661,7 @@ def _exact_scallop_spacing(cl, R, target, angle, tol):
         steps = [_step_across(kappa[i], d1[i], R, target, s_flat) for i in np.flatnonzero(known)]
         if not steps:
             return s_flat
-        return float(max(min(min(steps), s_flat), 1e-3))
+        # no cap at the flat stepover: on a convex top the ball centres run on a circle of
+        # radius rho + R and the cusp-limited spacing really is wider than on a plane
+        return float(min(max(min(steps), 1e-3), 1.9 * R))
     return spacing

@@ -197,3 +197,33 @@ def test_measured_cusp_on_the_exact_freeform_surface(target):
     assert dev.max() <= target + tol, dev.max()
     assert dev.min() >= -tol         # and nothing is cut below the exact surface but chord error
     assert dev.max() >= 0.5 * target  # nor is the spacing needlessly tight
+
+
+def test_exact_scallop_on_a_cylinder_face_uses_its_curvature():
+    """On an exact cylinder (OCP solid, radius 20, axis along X) the stepover at the top is the
+    convex-surface one from the face's own curvature, and the cusp measured on the height map
+    against the analytic cylinder stays below the target."""
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeCylinder
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+
+    from cam.exact_cl import ExactCL
+    from exchange.brep_cl import exact_part
+
+    rho, R, target, tol = 20.0, 3.0, 0.01, 0.001
+    shape = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(-10, 0, 0), gp_Dir(1, 0, 0)), rho, 20.0).Shape()
+    cl = ExactCL(exact_part(shape, linear=0.05), Ball(2 * R))
+    region = np.array([[-8.0, -9.0], [8.0, -9.0], [8.0, 9.0], [-8.0, 9.0]])
+    tp = finish("scallop", None, Ball(2 * R), scallop=target, tolerance=tol, exact=cl, region=region)
+    a, b = tp.starts[~tp.is_rapid], tp.end[~tp.is_rapid]
+    # the passes (moves along X; the zig-zag links between them run across)
+    ys = np.unique(np.round(b[np.abs(b[:, 0] - a[:, 0]) > 0.5, 1], 6))
+    top = np.diff(ys)[np.argmin(np.abs(ys[:-1] + ys[1:]))]   # the spacing of the passes at y ~ 0
+    s_surface = stepover_for_cusp(R, target, curvature=1 / rho)
+    expect = s_surface * (rho + R) / rho             # surface arc -> ball-centre arc (horizontal at the top)
+    assert top == pytest.approx(expect, rel=0.02)
+    assert top < stepover_for_cusp(R, target) * (rho + R) / rho   # tighter than the flat formula there
+    X, Y = np.meshgrid(np.array([-1.3, 0.0, 0.9]), np.linspace(-6, 6, 601))
+    Z = np.column_stack([_height_map(tp, R, X[:, k:k + 1], Y[:, k:k + 1])[:, 0] for k in range(3)])
+    dev = np.hypot(Y, Z) - rho
+    assert dev.max() <= target + tol and dev.min() >= -tol
+    assert dev.max() >= 0.5 * target
