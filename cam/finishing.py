@@ -369,8 +369,8 @@ def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdo
     Parameters
     ----------
     op : {"raster", "waterline", "scallop", "steep-shallow"} or FinishOp
-    triangles : (M, 3, 3) float64 or MeshIndex
-        The part's surface (mm).
+    triangles : (M, 3, 3) float64 or MeshIndex or None
+        The part's surface (mm); None only with ``exact``.
     cutter : Cutter
     stepover : float, optional
         Distance between raster passes (mm). Default: from ``scallop`` when given (flat-surface
@@ -405,8 +405,9 @@ def finish(op, triangles, cutter: Cutter, *, stepover=None, scallop=None, stepdo
         With a ball cutter, ``raster`` and ``scallop`` then put the ball centre at exactly R from
         the exact faces, edges and vertices instead of the mesh, and the scallop stepover takes
         the exact curvature across the pass where the ball rests inside a face. ``triangles``
-        may then be None (the exact part's own triangulation is used). Waterline passes (and
-        the waterline half of ``steep-shallow``) stay on the mesh.
+        is then not used and may be None: the exact part's own triangulation finds the
+        contacts. Waterline passes (and the waterline half of ``steep-shallow``) stay on that
+        mesh.
 
     Returns
     -------
