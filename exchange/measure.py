@@ -410,11 +410,25 @@ def surface_types(shape) -> dict:
     return dict(sorted(hist.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
-def is_valid(shape) -> bool:
-    """``BRepCheck_Analyzer(shape).IsValid()``."""
+#: from this many faces on, BRepCheck runs on OCCT's thread pool (below, its start-up costs more)
+PARALLEL_CHECK_FACES = 100
+
+
+def is_valid(shape, *, parallel: bool | None = None) -> bool:
+    """``BRepCheck_Analyzer(shape).IsValid()``, with geometric controls.
+
+    ``parallel`` runs the analyzer's checks of sub-shapes on OCCT's thread pool: the same
+    checks (a test compares the verdicts), 1.3-2x faster on large parts when a CPU is free
+    (Base 286 -> 202 ms, Lidar_support_assembly 163 -> 80 ms), a little slower on small ones.
+    Default: with more than one CPU and :data:`PARALLEL_CHECK_FACES` faces or more.
+    """
+    import os
+
     from OCP.BRepCheck import BRepCheck_Analyzer
 
-    return bool(BRepCheck_Analyzer(shape).IsValid())
+    if parallel is None:
+        parallel = (os.cpu_count() or 1) > 1 and count(shape, "faces") >= PARALLEL_CHECK_FACES
+    return bool(BRepCheck_Analyzer(shape, True, parallel).IsValid())
 
 
 def _leaves(shape):

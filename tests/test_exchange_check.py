@@ -176,3 +176,54 @@ def test_forked_check_stops_its_child_on_interrupt(monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
     assert len(pids) == 1 and _reaped(pids[0])
+
+
+def _bowtie():
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakePolygon
+    from OCP.gp import gp_Pnt
+
+    wire = BRepBuilderAPI_MakePolygon(gp_Pnt(0, 0, 0), gp_Pnt(1, 1, 0), gp_Pnt(1, 0, 0), gp_Pnt(0, 1, 0), True).Wire()
+    return BRepBuilderAPI_MakeFace(wire, True).Face()
+
+
+def _open_solid():
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
+    from OCP.TopoDS import TopoDS
+
+    sew = BRepBuilderAPI_Sewing()
+    for f in _faces_of(_box())[:5]:
+        sew.Add(f)
+    sew.Perform()
+    return BRepBuilderAPI_MakeSolid(TopoDS.Shell_s(sew.SewedShape())).Solid()
+
+
+def _faces_of(shape):
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+
+    out, ex = [], TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        out.append(ex.Current())
+        ex.Next()
+    return out
+
+
+def _many(extra):
+    from exchange.read import _compound
+
+    return _compound([_moved(_box(), 3.0 * i) for i in range(300)] + extra)
+
+
+@pytest.mark.parametrize("name, make, want", [
+    ("box", _box, True),
+    ("bow-tie face", _bowtie, False),
+    ("solid with an open shell", _open_solid, False),
+    ("300 boxes", lambda: _many([]), True),
+    ("300 boxes and a bow-tie", lambda: _many([_bowtie()]), False),
+])
+def test_parallel_brepcheck_gives_the_serial_verdict(name, make, want):
+    from exchange.measure import is_valid
+
+    shape = make()
+    assert is_valid(shape, parallel=False) is want
+    assert is_valid(shape, parallel=True) is want
