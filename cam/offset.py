@@ -45,9 +45,11 @@ __all__ = ["offset", "offset_many", "offset_curve", "fit_arcs", "curve_to_contou
 
 log = logging.getLogger(__name__)
 
-# Leave out of the crossing search what is surely removed (see _trim_and_stitch). Only a speed-up:
-# tests switch it off to check that the result stays the same.
+# Leave out of the crossing search what is surely removed (see _trim_and_stitch), for raw offsets
+# of at least _PRUNE_MIN segments (below, loading the compiled pruning costs more than it saves in
+# a short run). Only a speed-up: tests switch it on and off to check that the result stays the same.
 _PRUNE = True
+_PRUNE_MIN = 512
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -224,7 +226,7 @@ def _trim_and_stitch(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base:
     from cam.seg2d import dead_segments, offset_windows
 
     based = (bsegs, bowner, bclosed)
-    if _PRUNE:
+    if _PRUNE and len(segs) >= _PRUNE_MIN:
         alive = ~dead_segments(segs, gen, based, stop=stop, k=2)
         wlo, whi = offset_windows(segs, gen, based, stop=stop, alive=alive, k=2)
         alive &= wlo < whi

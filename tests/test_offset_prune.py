@@ -77,6 +77,7 @@ def _same(a, b):
 @pytest.mark.parametrize("name,make,d", CASES, ids=[c[0] for c in CASES])
 def test_pruning_keeps_the_result(name, make, d, monkeypatch):
     c = make()
+    monkeypatch.setattr(offset_mod, "_PRUNE_MIN", 0)  # prune small input too
     fast = offset(c, d)
     monkeypatch.setattr(offset_mod, "_PRUNE", False)
     plain = offset(c, d)
@@ -86,6 +87,7 @@ def test_pruning_keeps_the_result(name, make, d, monkeypatch):
 
 
 def test_pruning_keeps_the_result_of_regions(monkeypatch):
+    monkeypatch.setattr(offset_mod, "_PRUNE_MIN", 0)
     region = [circle((0, 0), 20), circle((5, 0), 3), circle((-8, 3), 2), rectangle(-3, -12, 3, -6)]
     fast = [offset_many(region, d) for d in (-1.5, 1.5, 2.6)]
     monkeypatch.setattr(offset_mod, "_PRUNE", False)
