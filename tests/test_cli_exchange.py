@@ -190,3 +190,14 @@ def test_check_a_brep_file(tmp_path, capfd):
     capfd.readouterr()
     code, rep, _ = _json(capfd, ["check", str(brep), "--json"])
     assert code == 0 and rep["format"] == "BREP" and rep["agree"] and rep["faces"] == 18
+
+
+@pytest.mark.parametrize("forked", [True, False])
+def test_check_json_stays_one_object_forked_or_serial(capfd, monkeypatch, forked):
+    """The forked child inherits fd 1: the IGES reader's progress lines must not reach it."""
+    from exchange import crosscheck as X
+
+    monkeypatch.setattr(X, "_parallel_pays", lambda path: forked)
+    code, rep, cap = _json(capfd, ["check", str(CORPUS / "pyocc__surf114.igs"), "--json"])
+    assert code == 0, cap.err
+    assert set(rep) == KEYS and rep["agree"] is True and rep["faces"] == 4
