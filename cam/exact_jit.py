@@ -85,13 +85,35 @@ def pack_faces(surfaces, trims, face_edges):
         FI[f, _CODE] = code
         u0, u1, v0, v1 = (float(x) for x in s.domain)
         FF[f] = (u0, u1, v0, v1)
-        full = abs((u1 - u0) - 2 * math.pi) < 1e-9
-        FI[f, _PERU] = int(bool(getattr(s, "periodic_u", False)) and full)
-        FI[f, _PERV] = int(bool(getattr(s, "periodic_v", False)) and abs((v1 - v0) - 2 * math.pi) < 1e-9)
+        if code == BSPLINE:
+            FI[f, _PERU], FI[f, _PERV] = _closed(s)
+        else:
+            full = abs((u1 - u0) - 2 * math.pi) < 1e-9
+            FI[f, _PERU] = int(bool(getattr(s, "periodic_u", False)) and full)
+            FI[f, _PERV] = int(bool(getattr(s, "periodic_v", False)) and abs((v1 - v0) - 2 * math.pi) < 1e-9)
     cat = (lambda parts, shape: np.ascontiguousarray(np.concatenate(parts)) if parts
            else np.zeros(shape))
     return (FI, FF, cat(FP, (1,)), cat(H, (1, 4)), cat(KN, (1,)), cat(TR, (1, 2, 2)),
             np.ascontiguousarray(np.concatenate(FE)) if FE else np.zeros(1, dtype=np.int64))
+
+
+def _closed(s: BSplineSurface):
+    """(closed in u, closed in v) of a B-spline surface: its opposite boundaries coincide, as
+    for a periodic surface that the kernel holds unclamped-to-clamped (Newton then wraps)."""
+    u0, u1, v0, v1 = s.domain
+    t = np.linspace(0.0, 1.0, 7)
+    size = float(np.ptp(s.ctrl.reshape(-1, 3), axis=0).max()) or 1.0
+    tol = 1e-9 * size
+    a = s.evaluate(np.full(7, u0), v0 + t * (v1 - v0))
+    b = s.evaluate(np.full(7, u1), v0 + t * (v1 - v0))
+    c = s.evaluate(u0 + t * (u1 - u0), np.full(7, v0))
+    d = s.evaluate(u0 + t * (u1 - u0), np.full(7, v1))
+    cu = float(np.linalg.norm(a - b, axis=1).max()) <= tol
+    cv = float(np.linalg.norm(c - d, axis=1).max()) <= tol
+    # a boundary collapsed to a point (a pole) is not a seam
+    cu = cu and float(np.ptp(a, axis=0).max()) > tol
+    cv = cv and float(np.ptp(c, axis=0).max()) > tol
+    return int(cu), int(cv)
 
 
 def pack_edges(edges, R: float):
@@ -322,10 +344,11 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @njit(cache=True)
 def _wrap(FI, FF, f, u, v):
     u0, u1, v0, v1 = FF[f, 0], FF[f, 1], FF[f, 2], FF[f, 3]
+    # a closed direction spans exactly one period (full-turn analytic faces, closed B-splines)
     if FI[f, _PERU] == 1:
-        u = u0 + (u - u0) % (2.0 * math.pi)
+        u = u0 + (u - u0) % (u1 - u0)
     if FI[f, _PERV] == 1:
-        v = v0 + (v - v0) % (2.0 * math.pi)
+        v = v0 + (v - v0) % (v1 - v0)
     return min(max(u, u0), u1), min(max(v, v0), v1)
 
 

@@ -143,6 +143,11 @@ def _solid(kind):
         return BRepPrimAPI_MakeSphere(gp_Pnt(1, 2, 3), 10.0).Shape()
     if kind == "cylinder":   # radius 5, axis along X from x = -20 to 20, axis at y = 0, z = 0
         return BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(-20, 0, 0), gp_Dir(1, 0, 0)), 5.0, 40.0).Shape()
+    if kind == "nurbs-cylinder":   # the same as rational B-splines, the seam along the top
+        from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
+
+        c = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(-20, 0, 0), gp_Dir(1, 0, 0), gp_Dir(0, 0, 1)), 5.0, 40.0)
+        return BRepBuilderAPI_NurbsConvert(c.Shape(), True).Shape()
     return BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 20.0, 10.0, 4.0).Shape()   # box 20 x 10 x 4
 
 
@@ -152,7 +157,7 @@ def _analytic(kind, xy):
     if kind == "sphere":
         d2 = (x - 1) ** 2 + (y - 2) ** 2
         return 3 + np.sqrt((10 + R) ** 2 - d2)
-    if kind == "cylinder":
+    if kind in ("cylinder", "nurbs-cylinder"):
         return np.sqrt((5 + R) ** 2 - y ** 2)
     dx = np.maximum(np.maximum(-x, x - 20), 0)
     dy = np.maximum(np.maximum(-y, y - 10), 0)
@@ -162,6 +167,7 @@ def _analytic(kind, xy):
 @pytest.mark.parametrize("kind, xy", [
     ("sphere", np.column_stack([np.linspace(-8, 10, 23), np.linspace(-6, 10, 23)])),
     ("cylinder", np.column_stack([np.linspace(-15, 15, 21), np.linspace(-7.5, 7.5, 21)])),
+    ("nurbs-cylinder", np.column_stack([np.linspace(-15, 15, 41), np.linspace(-1.0, 1.0, 41)])),
     ("box", np.array([[10, 5], [0.5, 5], [-1, 5], [-2.9, 5], [21.5, 3], [10, -2], [10, 12.999],
                       [-1, -1], [21, 11.5], [-2, 12], [20, 10], [0, 0], [-3, 5]], float)),
 ])
