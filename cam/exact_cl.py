@@ -443,6 +443,14 @@ class ExactCL:
     ----------
     index : MeshIndex
         The mesh drop-cutter used to find contacts.
+    surfaces : list of Surface or None
+        The part's surfaces, None where a face stays on the mesh (see ``disabled``).
+    disabled : list of int
+        Faces whose triangulation nodes do not lie on the kernel surface at their (u, v) (a
+        surface the kernel holds in another parameterisation): their CL stays on the mesh.
+    chord : float
+        Chord error used by the candidate margins and the guard (mm): the larger of the
+        part's and the normal deviation measured at the facets' centroids and edge midpoints.
     stats : dict
         Counters over all queries so far: ``queries``, ``face``, ``edge``, ``mesh`` (contact
         kinds) and ``guard`` (answers put back to the mesh answer, see the module notes).

@@ -639,7 +639,7 @@ def _exact_scallop_spacing(cl, R, target, angle, tol):
         face_pts = np.flatnonzero(on & (c.kind == FACE))
         for f in np.unique(c.face[face_pts]):
             sel = face_pts[c.face[face_pts] == f]
-            k, sl, reg = section_curvature(cl.part.surfaces[f], c.u[sel], c.v[sel], w)
+            k, sl, reg = section_curvature(cl.surfaces[f], c.u[sel], c.v[sel], w)
             kappa[sel[reg]] = k[reg]
             d1[sel[reg]] = sl[reg]
             known[sel[reg]] = True
