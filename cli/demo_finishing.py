@@ -52,8 +52,8 @@ def run(ctx) -> None:
     tp = finish("scallop", None, cutter, scallop=SCALLOP, angle=0.0, tolerance=0.005, feed=1500,
                 plunge=400, rpm=18000, exact=cl)
     ctx.echo(f"scallop finishing, target cusp {SCALLOP} mm (flat stepover "
-             f"{stepover_for_cusp(cutter.radius, SCALLOP):.3f} mm, tighter where the surface is "
-             f"convex or sloped, from its exact curvature): {len(tp)} moves in "
+             f"{stepover_for_cusp(cutter.radius, SCALLOP):.3f} mm; each pass spaced from the exact "
+             f"slope and curvature across it): {len(tp)} moves in "
              f"{time.perf_counter() - t2:.1f} s, cut {tp.cut_length:.0f} mm, rapid {tp.rapid_length:.0f} mm")
     # every CL point sits on the exact CL surface: the ball touches, never cuts into, the part
     cut = ~tp.is_rapid
