@@ -92,7 +92,7 @@ def _random_xy(part, n, margin, seed):
 
 
 # ----------------------------------------------------------------------------- OCP as the oracle
-@pytest.mark.parametrize("name, n", [("freeform", 200), ("screw", 60)])
+@pytest.mark.parametrize("name, n", [("freeform", 200), ("screw", 120)])
 def test_ball_centre_is_exactly_R_from_the_part(name, n, request):
     """A ball centre at the refined CL is R from the exact shape: never closer, never farther."""
     shape, part, cl = request.getfixturevalue(name)
