@@ -211,6 +211,9 @@ def _start_in_child(lib: str, path: str, fmt: str):
     if pid == 0:  # child: never returns
         code = 0
         try:
+            from exchange.measure import forked_child
+
+            forked_child()
             os.close(r)
             try:
                 payload = ("ok", _import_and_measure(lib, path, fmt).as_dict())
@@ -253,6 +256,7 @@ def _collect_child(child, path: str) -> Measure:
 
     pid, r = child
     chunks = []
+    done = False
     try:
         with os.fdopen(r, "rb") as fh:
             while True:
@@ -260,7 +264,13 @@ def _collect_child(child, path: str) -> Measure:
                 if not b:
                     break
                 chunks.append(b)
+        done = True
     finally:
+        if not done:  # interrupted while waiting: stop the child rather than wait for it
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
         _, status = os.waitpid(pid, 0)
     if not chunks:
         if os.WIFSIGNALED(status):

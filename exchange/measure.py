@@ -413,6 +413,16 @@ def surface_types(shape) -> dict:
 #: from this many faces on, BRepCheck runs on OCCT's thread pool (below, its start-up costs more)
 PARALLEL_CHECK_FACES = 100
 
+#: False in a forked process: the worker threads of OCCT's thread pool exist only in the
+#: process that started them, so a parallel BRepCheck in a fork of it would wait forever
+_threads_usable = True
+
+
+def forked_child() -> None:
+    """Call first thing in a forked child: OCCT's thread pool is not used there."""
+    global _threads_usable
+    _threads_usable = False
+
 
 def is_valid(shape, *, parallel: bool | None = None) -> bool:
     """``BRepCheck_Analyzer(shape).IsValid()``, with geometric controls.
@@ -420,13 +430,16 @@ def is_valid(shape, *, parallel: bool | None = None) -> bool:
     ``parallel`` runs the analyzer's checks of sub-shapes on OCCT's thread pool: the same
     checks (a test compares the verdicts), 1.3-2x faster on large parts when a CPU is free
     (Base 286 -> 202 ms, Lidar_support_assembly 163 -> 80 ms), a little slower on small ones.
-    Default: with more than one CPU and :data:`PARALLEL_CHECK_FACES` faces or more.
+    Default: with more than one CPU and :data:`PARALLEL_CHECK_FACES` faces or more; never in
+    a forked child (:func:`forked_child`).
     """
     import os
 
     from OCP.BRepCheck import BRepCheck_Analyzer
 
-    if parallel is None:
+    if not _threads_usable:
+        parallel = False
+    elif parallel is None:
         parallel = (os.cpu_count() or 1) > 1 and count(shape, "faces") >= PARALLEL_CHECK_FACES
     return bool(BRepCheck_Analyzer(shape, True, parallel).IsValid())
 

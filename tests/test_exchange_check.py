@@ -227,3 +227,29 @@ def test_parallel_brepcheck_gives_the_serial_verdict(name, make, want):
     shape = make()
     assert is_valid(shape, parallel=False) is want
     assert is_valid(shape, parallel=True) is want
+
+
+def test_fork_after_a_parallel_brepcheck_does_not_hang(monkeypatch):
+    """OCCT's pool threads stay in the parent: the forked child must check serially."""
+    from exchange import crosscheck as X
+    from exchange import measure as M
+
+    monkeypatch.setattr(M, "PARALLEL_CHECK_FACES", 1)  # every part would go to the pool
+    assert M.is_valid(_many([]), parallel=True)  # the pool now exists, with its threads
+    pids = _record_forks(monkeypatch)
+
+    def give_up(signum, frame):
+        raise TimeoutError("forked check hung")
+
+    old = signal.signal(signal.SIGALRM, give_up)
+    signal.alarm(60)
+    try:
+        cc = X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+        for pid in pids:
+            if not _reaped(pid):
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+    assert cc.agree and len(pids) == 1 and _reaped(pids[0])
