@@ -17,8 +17,10 @@ def command(file, as_json):
     are measured the same exact way; counts, volume and area (1e-6 relative), box (1e-6 mm),
     validity and surface types are compared field by field. The figures shown are those of
     the build123d import; on a machine with an idle CPU the cadquery import of a large
-    file runs in a forked process alongside. Exit 0 when both agree and the shape is valid, 1 when they
-    disagree, the shape is invalid or the file cannot be read, 2 on usage errors.
+    file runs in a forked process alongside, otherwise what both imports produced
+    identically (same OCCT content) is measured once. Set CHIPLOAD_CHECK_SERIAL=1 to never
+    fork. Exit 0 when both agree and the shape is valid, 1 when they disagree, the shape is
+    invalid or the file cannot be read, 2 on usage errors.
     """
     from cli.common import emit_json
     from exchange.crosscheck import crosscheck, report
