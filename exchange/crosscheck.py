@@ -157,7 +157,28 @@ def compare(a: Measure, b: Measure, *, rel: float = tolerances.CROSSCHECK_REL,
 
 
 #: below this file size a fork (with its copy-on-write faults) costs more than the second core gives
-PARALLEL_MIN_BYTES = 150_000
+#: (quiet 2-CPU machine, ``bench/exchange.py --modes``: forked is faster from ~80 kB up, slower on
+#: the 18-64 kB files)
+PARALLEL_MIN_BYTES = 80_000
+
+
+def _others_running() -> float:
+    """How many other tasks want a CPU right now.
+
+    On Linux the running count of ``/proc/loadavg`` (a snapshot that includes the reading
+    process itself, hence the ``- 1``); elsewhere the 1-minute load average. The average is not
+    used on Linux because a long run of checks (a batch, the benchmark) lifts it to ~1 by
+    itself and would then never fork although the second core is idle.
+    """
+    try:
+        with open("/proc/loadavg") as f:
+            return max(int(f.read().split()[3].split("/")[0]) - 1, 0)
+    except (OSError, IndexError, ValueError):
+        pass
+    try:
+        return os.getloadavg()[0]
+    except OSError:
+        return 0.0
 
 
 def _parallel_pays(path: str) -> bool:
@@ -170,10 +191,7 @@ def _parallel_pays(path: str) -> bool:
     if not hasattr(os, "fork") or os.environ.get("CHIPLOAD_CHECK_SERIAL"):
         return False
     cpus = os.cpu_count() or 1
-    try:
-        idle = os.getloadavg()[0] <= cpus - 1
-    except OSError:
-        idle = True
+    idle = _others_running() <= cpus - 2
     return cpus > 1 and idle and os.path.getsize(path) >= PARALLEL_MIN_BYTES
 
 

@@ -356,11 +356,32 @@ def test_parallel_only_when_it_pays(monkeypatch):
     from exchange import crosscheck as X
 
     big, small = CORPUS / "openamr__MMP.02.00.00.001_Base.STEP", CORPUS / "pyocc__sample.igs"
-    monkeypatch.setattr(X.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     monkeypatch.setattr(X.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(X, "_others_running", lambda: 0)
     assert X._parallel_pays(str(big)) and not X._parallel_pays(str(small))
-    monkeypatch.setattr(X.os, "getloadavg", lambda: (3.0, 3.0, 3.0))
+    monkeypatch.setattr(X, "_others_running", lambda: 1)
     assert not X._parallel_pays(str(big))  # no idle core: forking only adds its own cost
-    monkeypatch.setattr(X.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(X, "_others_running", lambda: 0)
     monkeypatch.setenv("CHIPLOAD_CHECK_SERIAL", "1")
     assert not X._parallel_pays(str(big))
+
+
+def test_others_running_does_not_count_the_caller(monkeypatch):
+    """The snapshot excludes the process that reads it, so a lone busy check still sees an idle core."""
+    import builtins
+    import io
+
+    from exchange import crosscheck as X
+
+    real_open = builtins.open
+
+    def fake(text):
+        return lambda p, *a, **k: io.StringIO(text) if p == "/proc/loadavg" else real_open(p, *a, **k)
+
+    monkeypatch.setattr(builtins, "open", fake("1.02 0.80 0.50 1/120 4242\n"))
+    assert X._others_running() == 0
+    monkeypatch.setattr(builtins, "open", fake("3.10 2.80 2.50 4/130 4242\n"))
+    assert X._others_running() == 3
+    monkeypatch.setattr(builtins, "open", fake("garbage"))
+    monkeypatch.setattr(X.os, "getloadavg", lambda: (2.5, 0.0, 0.0))
+    assert X._others_running() == 2.5
