@@ -44,6 +44,7 @@ from numba import njit, prange
 from cam.cutters import Ball, Cutter
 from cam.dropcutter import _NZ, MeshIndex, _bound, _cell_of, _triangle
 from cam.errors import InvalidInput
+from cam.offset_surface import wrap_parameters as _wrap
 from cam import exact_jit as jit
 from cam.surfaces import Surface
 
@@ -342,15 +343,6 @@ def _inside_trim(u, v, segs):
 
 
 # ----------------------------------------------------------------------------- face solve
-def _wrap(s: Surface, u, v):
-    """Wrap full-turn periodic directions, clamp the others to the face's parameter box."""
-    u0, u1, v0, v1 = s.domain
-    two_pi = 2 * np.pi
-    if getattr(s, "periodic_u", False) and abs((u1 - u0) - two_pi) < 1e-9:
-        u = u0 + np.mod(u - u0, two_pi)
-    if getattr(s, "periodic_v", False) and abs((v1 - v0) - two_pi) < 1e-9:
-        v = v0 + np.mod(v - v0, two_pi)
-    return np.clip(u, u0, u1), np.clip(v, v0, v1)
 
 
 def _offset_frame(s: Surface, u, v, R, sign):

@@ -134,7 +134,7 @@ def distance_to_surfaces(points, surfaces: Sequence[Surface], *, reach: float, s
             det2 = np.where(np.abs(det2) > 1e-300, det2, 1.0)
             du = -(c2 * g1 - b2 * g2) / det2
             dv = -(-b2 * g1 + a2 * g2) / det2
-            u, v = _step(s, u + du, v + dv)
+            u, v = wrap_parameters(s, u + du, v + dv)
         dist = np.linalg.norm(P - s.evaluate(u, v), axis=1)
         # the refined foot point can only improve on the sample; keep the better of the two
         dist = np.minimum(dist, np.linalg.norm(P - grid[idx], axis=1))
@@ -195,7 +195,7 @@ def ball_cl_heights(surfaces: Sequence[Surface], d: float, xy, *, n: int = 96, t
                 det = np.where(np.abs(det) > 1e-300, det, 1e-300)
                 du = (J[:, 1, 1] * r[:, 0] - J[:, 0, 1] * r[:, 1]) / det
                 dv = (-J[:, 1, 0] * r[:, 0] + J[:, 0, 0] * r[:, 1]) / det
-                u, v = _step(s, u + du, v + dv)
+                u, v = wrap_parameters(s, u + du, v + dv)
             o, _ = _offset_and_jacobian(s, u, v, sign * d)
             hit = np.hypot(*(o[:, :2] - q[sel]).T) <= max(tol, 1e-9 * d)
             # the solved point must itself be valid: up-facing, no fold, at |d| from all faces
@@ -210,13 +210,14 @@ def ball_cl_heights(surfaces: Sequence[Surface], d: float, xy, *, n: int = 96, t
     return out
 
 
-def _step(s: Surface, u, v):
-    """Keep parameters in the domain: wrap the periodic directions (full turns), clamp the others."""
+def wrap_parameters(s: Surface, u, v):
+    """Keep parameters (arrays, same shape) in ``s.domain``: wrap the periodic directions that span
+    a full turn (within 1e-9 rad), clamp the others."""
     u0, u1, v0, v1 = s.domain
     two_pi = 2 * np.pi
-    if getattr(s, "periodic_u", False) and abs((u1 - u0) - two_pi) < 1e-12:
+    if getattr(s, "periodic_u", False) and abs((u1 - u0) - two_pi) < 1e-9:
         u = u0 + np.mod(u - u0, two_pi)
-    if getattr(s, "periodic_v", False) and abs((v1 - v0) - two_pi) < 1e-12:
+    if getattr(s, "periodic_v", False) and abs((v1 - v0) - two_pi) < 1e-9:
         v = v0 + np.mod(v - v0, two_pi)
     return np.clip(u, u0, u1), np.clip(v, v0, v1)
 
