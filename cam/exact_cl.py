@@ -327,18 +327,7 @@ def _inside_trim(u, v, segs):
     n = u.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     for i in range(n):
-        x = u[i]
-        y = v[i]
-        c = False
-        for s in range(segs.shape[0]):
-            ya = segs[s, 0, 1]
-            yb = segs[s, 1, 1]
-            if (ya > y) != (yb > y):
-                xa = segs[s, 0, 0]
-                xb = segs[s, 1, 0]
-                if x < xa + (y - ya) * (xb - xa) / (yb - ya):
-                    c = not c
-        out[i] = c
+        out[i] = jit._inside(segs, 0, segs.shape[0], u[i], v[i])
     return out
 
 
