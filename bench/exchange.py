@@ -6,10 +6,12 @@ build123d side of the check uses) and of ``exchange.crosscheck.crosscheck(path)`
 independent imports + two exact measures + the comparison). Prints the ratio per file and
 the median/max over the corpus. Goal: ratio <= 2.5.
 
-``path`` says how the default check ran: ``fork`` (cadquery side in a forked child, on a
-machine with an idle CPU and a file of PARALLEL_MIN_BYTES or more) or ``serial`` (one process,
-measuring what both imports produced identically once). ``--modes`` adds the ratios of the
-forced serial check, the forced forked check and the serial check with no shared measure.
+``path`` says how the default check ran: ``fork`` (cadquery side in the helper process, on a
+machine with an idle CPU; the helper is forked by the first such check and kept, see
+exchange/_worker.py) or ``serial`` (one process, measuring what both imports produced
+identically once). ``--modes`` adds the ratios of the forced serial check, the forced forked
+check, the forked check with a newly forked helper each time (``cold``: what the first check of
+a process pays), and the serial check with no shared measure.
 The load average is printed before and after: ratios from one run are what compare.
 
     flock /tmp/chipload-bench.lock .venv/bin/python bench/exchange.py [--repeat 3] [--files PATTERN] [--modes]
@@ -50,14 +52,21 @@ def main(argv=None) -> int:
 
     import os
 
-    from exchange.crosscheck import _parallel_pays, crosscheck
+    from exchange.crosscheck import _parallel_pays, crosscheck, stop_worker
     from exchange.errors import ExchangeError
     from exchange.read import read_iges_shape
 
     files = sorted(p for p in args.corpus.iterdir()
                    if p.suffix.lower() in (".step", ".stp", ".iges", ".igs") and fnmatch.fnmatch(p.name, args.files))
-    ratios = []
-    modes = {"serial": dict(parallel=False), "fork": dict(parallel=True), "nomemo": dict(parallel=False, memo=False)}
+    ratios, sizes = [], []
+    modes = {"serial": dict(parallel=False), "fork": dict(parallel=True), "cold": dict(parallel=True, cold=True),
+             "nomemo": dict(parallel=False, memo=False)}
+
+    def check(p, cold=False, **kw):
+        if cold:
+            stop_worker()
+        return crosscheck(p, **kw)
+
     extra = "".join(f" {m:>6s}" for m in modes) if args.modes else ""
     print(f"load average {os.getloadavg()[0]:.2f} at start")
     print(f"{'file':55s} {'import s':>9s} {'check s':>9s} {'ratio':>6s} {'path':>6s}{extra}")
@@ -74,13 +83,16 @@ def main(argv=None) -> int:
         path = "fork" if _parallel_pays(str(p)) else "serial"
         t_chk = _time(lambda: crosscheck(p), args.repeat)
         ratios.append(t_chk / t_imp)
+        sizes.append((t_imp, t_chk))
         cols = ""
         if args.modes:
-            cols = "".join(f" {_time(lambda: crosscheck(p, **kw), args.repeat) / t_imp:6.2f}" for kw in modes.values())
+            cols = "".join(f" {_time(lambda: check(p, **kw), args.repeat) / t_imp:6.2f}" for kw in modes.values())
         print(f"{p.name[:55]:55s} {t_imp:9.3f} {t_chk:9.3f} {t_chk / t_imp:6.2f} {path:>6s}{cols}", flush=True)
     if ratios:
         print(f"\nratio check/import over {len(ratios)} files: median {statistics.median(ratios):.2f}, "
               f"max {max(ratios):.2f}, {sum(r <= 2.5 for r in ratios)} files <= 2.5; goal <= 2.5")
+        print(f"whole corpus: {sum(c for _, c in sizes):.2f} s of checks for {sum(i for i, _ in sizes):.2f} s of "
+              f"imports, ratio {sum(c for _, c in sizes) / sum(i for i, _ in sizes):.2f}")
     print(f"load average {os.getloadavg()[0]:.2f} at end")
     return 0
 

@@ -18,13 +18,17 @@ Global OCCT state is pinned around each import (:func:`exchange._occt.occt_sessi
 ``xstep.cascade.unit`` is set to MM before each one and the messenger's trace level that
 importing cadquery lowers is restored, so neither import can influence the other.
 
-Cost. On a machine with an idle CPU, a file of :data:`PARALLEL_MIN_BYTES` or more has its
-cadquery side (import + measure) run in a forked child while build123d's runs here. Otherwise
-both run here, one after the other, and the second measure reuses the figures of whatever the
-two imports produced with identical OCCT content (a whole shape, or a placed part of an
-assembly; see ``memo`` of :func:`exchange.measure.measure`): identical content has identical
-figures, so the work is saved and the comparison is not. Counts and surface types are always
-computed per import, and everything that differs in any way is measured again.
+Cost. On a machine with an idle CPU the cadquery side runs in a helper process
+(:mod:`exchange._worker`, forked by the first such check of the process and kept for the later
+ones) while build123d's runs here. Both imports are then cut into measuring tasks
+(:func:`exchange.measure.plan`); what the two imports produced with identical OCCT content
+(a whole shape, or a placed part of an assembly) is one task, taken by whichever process is
+free, so the two cores share the work of measuring it once. Without an idle CPU both sides run
+here, one after the other, and the second measure reuses the figures of that identical content
+(``memo`` of :func:`exchange.measure.measure`). Either way identical content has identical
+figures, so the work is saved and the comparison is not: counts and surface types are always
+computed per import, everything that differs in any way is measured on its own side, and the
+results are float-for-float the same on every path (tested).
 """
 from __future__ import annotations
 
@@ -182,128 +186,180 @@ def _others_running() -> float:
 
 
 def _parallel_pays(path: str) -> bool:
-    """Fork only for files big enough, with a core to spare, unless CHIPLOAD_CHECK_SERIAL is set.
+    """Run the cadquery side in the helper process when a core is free for it.
+
+    Yes with more than one CPU, a core idle (:func:`_others_running`) and either a helper
+    already running (a later check of this process costs it nothing to reach) or a file of
+    :data:`PARALLEL_MIN_BYTES` or more (the first check pays the fork and its copy-on-write
+    faults, which only a big enough file wins back). Never with ``CHIPLOAD_CHECK_SERIAL`` set.
 
     Measured on the 2-CPU build machine: with the load average at 2.5-5 the forked check was
-    slower than the serial one on 33 of 38 corpus files (fork and copy-on-write faults cost
-    more than the second core gives), so a busy machine checks serially.
+    slower than the serial one on 33 of 38 corpus files (no core to give), so a busy machine
+    checks serially.
     """
+    from exchange import _worker
+
     if not hasattr(os, "fork") or os.environ.get("CHIPLOAD_CHECK_SERIAL"):
         return False
     cpus = os.cpu_count() or 1
-    idle = _others_running() <= cpus - 2
-    return cpus > 1 and idle and os.path.getsize(path) >= PARALLEL_MIN_BYTES
+    if cpus < 2 or _others_running() > cpus - 2:
+        return False
+    return _worker.running(WORKER) or os.path.getsize(path) >= PARALLEL_MIN_BYTES
 
 
 def _import_and_measure(lib: str, path: str, fmt: str, memo: dict | None = None) -> Measure:
+    shape, p = _import_and_plan(lib, path, fmt, memo is not None)
+    return _finish(lib, path, p, memo if memo is not None else {})
+
+
+def _import_and_plan(lib: str, path: str, fmt: str, shareable: bool):
+    """``(shape, Plan)``: the file imported by ``lib`` and its measure cut into tasks."""
+    from exchange.measure import plan
     from exchange.read import _require_surfaces
 
     importer = import_build123d if lib == "build123d" else import_cadquery
     try:
         shape = importer(path, fmt)
         _require_surfaces(shape, path, fmt=fmt)
-        return measure(shape, memo=memo)
+        return shape, plan(shape, shareable=shareable, tag=lib)
     except ReadFailed:
         raise
     except Exception as e:  # noqa: BLE001 - library/OCP failures become one-line read errors
         raise ReadFailed(f"{lib} import failed: {' '.join(str(e).split()) or type(e).__name__}", path=path) from e
 
 
-def _start_in_child(lib: str, path: str, fmt: str):
-    """Fork a process that imports and measures ``path`` with ``lib``; returns (pid, read fd).
+def _finish(lib: str, path: str, p, results: dict, summary: dict | None = None) -> Measure:
+    """Run the tasks of ``p`` missing from ``results`` and combine (``summary``: another plan's)."""
+    from exchange.errors import ExchangeError
+    from exchange.measure import combine, run_task
 
-    The child shares nothing mutable with the parent afterwards, which isolates the two
-    imports completely (process-wide OCCT statics included) and lets them run on two cores.
-    It reports through a pipe and leaves with ``os._exit`` (no atexit handlers, no flushing of
-    buffers it inherited, so the parent's stdout stays its own). cadquery is imported in the
-    parent first, so the child does not pay for it every time.
-    """
-    import pickle
+    if p is not None:
+        for k in p.tasks:
+            if k not in results:
+                results[k] = run_task(p, k)
+    try:
+        return combine(p.summary if summary is None else summary, results)
+    except ExchangeError as e:
+        raise ReadFailed(f"{lib} import failed: {e}", path=path) from e
 
+
+#: the helper process that runs the cadquery side (see :mod:`exchange._worker`)
+WORKER = "crosscheck-cadquery"
+
+#: the order shared tasks are queued in: the usually costly ones first, so that the two
+#: processes end close together
+_TASK_ORDER = {"box": 0, "valid": 1, "area": 2, "volume": 3}
+
+
+def _child_setup() -> None:
+    from exchange.measure import forked_child
+
+    forked_child()
     from exchange._occt import occt_session
 
     with occt_session():
-        import cadquery  # noqa: F401 - imported once per process (restores the trace level after)
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # child: never returns
-        code = 0
+        import cadquery  # noqa: F401 - normally already imported by the parent
+
+
+def _serve(job, w) -> None:
+    """In the helper: import ``job``'s file with cadquery, then measure it sharing tasks with the caller.
+
+    Messages: -> ``("started",)``, -> ``("plan", summary, keys)`` (or ``("read_failed", msg)`` / ``("error", msg)``);
+    <- ``("go", own_keys, shared_keys)``; then own tasks, then queued shared tasks until the
+    queue is empty; -> ``("results", {key: value})``.
+    """
+    from exchange.measure import run_task
+
+    _, path, fmt, shareable = job
+    w.reply(("started",))
+    try:
+        _, p = _import_and_plan("cadquery", path, fmt, shareable)
+    except ReadFailed as e:
+        w.reply(("read_failed", str(e)))
+        return
+    except BaseException as e:  # noqa: BLE001 - reported to the caller, never lost
+        w.reply(("error", f"{type(e).__name__}: {e}"))
+        return
+    w.reply(("plan", p.summary, p.keys))
+    _, own, shared = w.receive()
+    results = {k: run_task(p, k) for k in own}
+    while (i := w.claim()) is not None:
+        results[shared[i]] = run_task(p, shared[i])
+    w.reply(("results", results))
+
+
+def stop_worker() -> None:
+    """Stop the helper process of the forked check (the next forked check starts a new one)."""
+    from exchange import _worker
+
+    _worker.stop(WORKER, kill=True)
+
+
+def _forked(path: str, fmt: str, memo: bool) -> dict:
+    """Both sides at once: cadquery's in the helper, build123d's here; ``{lib: Measure | ReadFailed}``.
+
+    Both imports are planned (:func:`exchange.measure.plan`); the tasks both plans ask for
+    (identical content, when ``memo``) are queued and taken by whichever process is free,
+    each side's own tasks are done by that side. A helper that crashes or exits becomes a
+    failed cadquery import, and the tasks it took are done here for build123d's measure.
+    """
+    from exchange import _worker
+    from exchange.measure import run_task
+
+    job = ("job", path, fmt, memo)
+    w = _worker.get(WORKER, _serve, setup=_child_setup)
+    try:
         try:
-            from exchange.measure import forked_child
-
-            forked_child()
-            os.close(r)
+            w.reply(job)
+        except BrokenPipeError:  # the helper ended since its last job
+            w = _worker.get(WORKER, _serve, setup=_child_setup)
+            w.reply(job)
+        b = _attempt(lambda: _import_and_plan("build123d", path, fmt, memo))
+        b_plan = None if isinstance(b, ReadFailed) else b[1]
+        try:
             try:
-                payload = ("ok", _import_and_measure(lib, path, fmt).as_dict())
-            except ReadFailed as e:
-                payload = ("read_failed", str(e))
-            except BaseException as e:  # noqa: BLE001 - reported to the parent, never lost
-                payload = ("error", f"{type(e).__name__}: {e}")
-            view = memoryview(pickle.dumps(payload))
-            while view:
-                n = os.write(w, view)
-                view = view[n:]
-            os.close(w)
-        except BaseException:  # noqa: BLE001
-            code = 3
-        finally:
-            os._exit(code)
-    os.close(w)
-    return pid, r
-
-
-def _stop_child(child) -> None:
-    """Kill and reap the child (after an interrupt in the parent): no zombie is left behind."""
-    import signal
-
-    pid, r = child
-    try:
-        os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
-    try:
-        os.waitpid(pid, 0)
-    except ChildProcessError:
-        pass
-    os.close(r)
-
-
-def _collect_child(child, path: str) -> Measure:
-    import pickle
-    import signal
-
-    pid, r = child
-    chunks = []
-    done = False
-    try:
-        with os.fdopen(r, "rb") as fh:
-            while True:
-                b = fh.read(1 << 16)
-                if not b:
-                    break
-                chunks.append(b)
-        done = True
-    finally:
-        if not done:  # interrupted while waiting: stop the child rather than wait for it
+                w.receive()  # ("started",)
+            except _worker.Gone:  # it ended before it took the job (not this file's doing): once more
+                w = _worker.get(WORKER, _serve, setup=_child_setup)
+                w.reply(job)
+                w.receive()
+            msg = w.receive()
+        except _worker.Gone as e:
+            msg = ("gone", str(e))
+        results: dict = {}
+        if msg[0] == "plan":
+            _, c_summary, c_keys = msg
+            b_tasks = {} if b_plan is None else b_plan.tasks
+            c_set = set(c_keys)
+            shared = sorted((k for k in b_tasks if k in c_set), key=lambda k: _TASK_ORDER.get(k[0], 9))
+            shared = shared[:_worker.MAX_QUEUED]
+            queued = set(shared)
+            w.queue(len(shared))
+            w.reply(("go", [k for k in c_keys if k not in b_tasks], shared))
+            for k in b_tasks:
+                if k not in queued:
+                    results[k] = run_task(b_plan, k)
+            while (i := w.claim()) is not None:
+                results[shared[i]] = run_task(b_plan, shared[i])
             try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        _, status = os.waitpid(pid, 0)
-    if not chunks:
-        if os.WIFSIGNALED(status):
-            sig = os.WTERMSIG(status)
-            try:
-                why = signal.Signals(sig).name
-            except ValueError:
-                why = f"signal {sig}"
-            raise ReadFailed(f"cadquery import crashed ({why})", path=path)
-        raise ReadFailed(f"cadquery import process ended without a result (exit {os.waitstatus_to_exitcode(status)})",
-                         path=path)
-    kind, value = pickle.loads(b"".join(chunks))
-    if kind == "ok":
-        return Measure(**value)
-    raise ReadFailed(value if kind == "read_failed" else f"cadquery import failed: {value}", path=path)
+                results.update(w.receive()[1])
+            except _worker.Gone as e:
+                msg = ("gone", str(e))
+        out = {"build123d": b if b_plan is None else _attempt(lambda: _finish("build123d", path, b_plan, results))}
+        kind, value = msg[0], msg[-1]
+        if kind == "plan":
+            out["cadquery"] = _attempt(lambda: _finish("cadquery", path, None, results, c_summary))
+        elif kind == "read_failed":
+            out["cadquery"] = ReadFailed(value, path=path)
+        elif kind == "gone":
+            how = value if value.startswith("crashed") else f"process {value}"
+            out["cadquery"] = ReadFailed(f"cadquery import {how}", path=path)
+        else:
+            out["cadquery"] = ReadFailed(f"cadquery import failed: {value}", path=path)
+        return out
+    except BaseException:  # an interrupt (or a bug) here: the helper may be mid-job, stop it
+        _worker.stop(WORKER, kill=True)
+        raise
 
 
 def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_REL,
@@ -320,16 +376,19 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
     box : float, keyword-only
         Absolute tolerance for each bounding-box coordinate (mm).
     parallel : bool, optional, keyword-only
-        Run the cadquery import in a forked child process while build123d imports in this
-        one. Default: when ``os.fork`` exists, a second CPU is idle (load average), the file
-        has at least :data:`PARALLEL_MIN_BYTES` and ``CHIPLOAD_CHECK_SERIAL`` is not set. The
-        results are identical either way (a test checks it). A child that crashes is
-        reported as a failed cadquery import (a disagreement), never as a traceback.
+        Run the cadquery side in the helper process while build123d imports in this one.
+        Default (:func:`_parallel_pays`): when ``os.fork`` exists, a second CPU is idle and
+        either the helper is already running or the file has at least
+        :data:`PARALLEL_MIN_BYTES`, unless ``CHIPLOAD_CHECK_SERIAL`` is set. The results are
+        identical either way (a test checks it). A helper that crashes is reported as a failed
+        cadquery import (a disagreement), never as a traceback, and the next check starts a
+        new one.
     memo : bool, keyword-only
-        In the serial check, let the second measure reuse the figures of whatever the two
-        imports produced identically (same OCCT content, see :func:`exchange.measure.measure`):
-        identical content has identical figures, so this saves the work, not the comparison.
-        Default true; false measures both imports in full.
+        Measure what the two imports produced identically (same OCCT content, see
+        :func:`exchange.measure.measure`) once: in the serial check the second measure reuses
+        the figures, in the forked one the two processes share the tasks. Identical content
+        has identical figures, so this saves the work, not the comparison. Default true;
+        false measures both imports in full.
 
     Raises
     ------
@@ -356,17 +415,11 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
         units = "MM"
     if parallel is None:
         parallel = _parallel_pays(path)
-    child = _start_in_child("cadquery", path, fmt) if parallel else None
-    shared = {} if memo and child is None else None
-    outcome: dict = {}
-    try:
-        outcome["build123d"] = _attempt(lambda: _import_and_measure("build123d", path, fmt, shared))
-    except BaseException:  # KeyboardInterrupt and the like: do not leave the child behind
-        if child is not None:
-            _stop_child(child)
-        raise
-    outcome["cadquery"] = _attempt(lambda: _collect_child(child, path) if child is not None
-                                   else _import_and_measure("cadquery", path, fmt, shared))
+    if parallel:
+        outcome = _forked(path, fmt, memo)
+    else:
+        shared = {} if memo else None
+        outcome = {lib: _attempt(lambda lib=lib: _import_and_measure(lib, path, fmt, shared)) for lib in LIBRARIES}
     failed = {lib: r for lib, r in outcome.items() if isinstance(r, ReadFailed)}
     if len(failed) == 2:
         # Both imports failed: the file is unreadable. cadquery checks the STEP reader status,

@@ -547,8 +547,37 @@ def _placement_key(loc) -> bytes:
     return b"".join(out)
 
 
-def _measure(shape, memo: dict | None) -> Measure:
-    """:func:`measure` without the translation of OCCT failures."""
+class TaskFailed(str):
+    """The result of a measuring task that OCCT refused (its message); picklable, never a figure."""
+
+
+@dataclass
+class Plan:
+    """What :func:`measure` computes for one shape, as independent tasks.
+
+    ``summary`` is plain data (picklable: it crosses a process boundary in the forked
+    cross-check): the counts, the surface types, one ``(volume, area, validity)`` task key
+    triple per leaf in leaf order, and the box task key. ``tasks`` maps each distinct task key
+    to the zero-argument call that computes it (it holds OCCT shapes: local to the process).
+
+    Task keys are content keys (see :func:`measure`'s ``memo``) when the plan is shareable, so
+    two plans of identical content ask for the same keys and either process may compute them.
+    """
+
+    summary: dict
+    tasks: dict
+
+    @property
+    def keys(self) -> list:
+        return list(self.tasks)
+
+
+def plan(shape, *, shareable: bool = True, tag=None) -> Plan:
+    """Split the measure of ``shape`` into tasks (see :class:`Plan`); counts and types are done here.
+
+    ``shareable=False`` gives keys private to this plan (``("own", tag, n)``), for a measure
+    that must not share any work.
+    """
     import hashlib
 
     from OCP.TopLoc import TopLoc_Location
@@ -560,43 +589,94 @@ def _measure(shape, memo: dict | None) -> Measure:
         counts = {k: count(shape, k) for k in COUNT_FIELDS}
         types = surface_types(shape)
         protos = TopTools_IndexedMapOfShape()
-        cache: dict = {}
         keys: dict = {}
         placed = []
-        vol = ar = 0.0
-        valid = True
+        tasks: dict = {}
+        leaves = []
+        own = iter(range(1 << 62))
+
+        def key(kind, content):
+            return (kind, content) if shareable else ("own", tag, next(own))
+
         for leaf in _leaves(shape):
             _, _, rigid = _rotation(leaf.Location())
             proto = leaf.Located(TopLoc_Location())
-            key = (protos.Add(proto), int(leaf.Orientation()))
-            if memo is not None:
-                if key not in keys:
-                    keys[key] = content_key(proto)
-                placed.append(keys[key] + _placement_key(leaf.Location()))
+            local = (protos.Add(proto), int(leaf.Orientation()))
+            if local not in keys:
+                keys[local] = (content_key(proto) if shareable else None, {})
+            content, per_proto = keys[local]
+            if shareable:
+                placed.append(content + _placement_key(leaf.Location()))
             if rigid:
-                if key not in cache:
-                    part = None if memo is None else ("part", keys[key])
-                    if part is not None and part in memo:
-                        cache[key] = memo[part]
-                    else:
-                        cache[key] = (volume(proto), area(proto), is_valid(proto))
-                        if part is not None:
-                            memo[part] = cache[key]
-                v, a, ok = cache[key]
+                # Volume, area and validity do not change under a rigid placement: one task per part.
+                if not per_proto:
+                    per_proto.update({what: key(what, content) for what in ("volume", "area", "valid")})
+                    tasks[per_proto["volume"]] = (volume, proto)
+                    tasks[per_proto["area"]] = (area, proto)
+                    tasks[per_proto["valid"]] = (is_valid, proto)
+                triple = (per_proto["volume"], per_proto["area"], per_proto["valid"])
             else:
-                v, a, ok = volume(leaf), area(leaf), is_valid(leaf)
-            vol += v
-            ar += a
-            valid = valid and ok
+                where = None if content is None else content + _placement_key(leaf.Location())
+                triple = tuple(key(what + "@", where) for what in ("volume", "area", "valid"))
+                for k, fn in zip(triple, (volume, area, is_valid)):
+                    tasks.setdefault(k, (fn, leaf))
+            leaves.append(triple)
         # The box is the union over every placed face, edge and vertex: the same placed
         # pieces (in any grouping or order) give the same box.
-        whole = None if memo is None else ("box", hashlib.sha256(b"|".join(sorted(placed))).digest())
-        if whole is not None and whole in memo:
-            box = memo[whole]
-            box = None if box is None else list(box)
-        else:
-            box = optimal_box(shape)
-            if whole is not None:
-                memo[whole] = None if box is None else tuple(box)
-        return Measure(**counts, volume_mm3=float(vol), area_mm2=float(ar), bbox_mm=box, valid=valid,
-                       surface_types=types)
+        box_key = key("box", hashlib.sha256(b"|".join(sorted(placed))).digest() if shareable else None)
+        tasks[box_key] = (optimal_box, shape)
+    summary = {"counts": counts, "types": types, "leaves": leaves, "box": box_key}
+    return Plan(summary=summary, tasks={k: (lambda fn=fn, s=s: fn(s)) for k, (fn, s) in tasks.items()})
+
+
+def run_task(plan_: Plan, key):
+    """The result of one task of ``plan_``: a figure, or :class:`TaskFailed` when OCCT refused it."""
+    from exchange._occt import quiet_stdout
+
+    try:
+        with quiet_stdout():
+            value = plan_.tasks[key]()
+    except Exception as e:  # noqa: BLE001 - OCCT raises Standard_Failure subclasses
+        return TaskFailed(' '.join(str(e).split()) or type(e).__name__)
+    return tuple(value) if isinstance(value, list) else value
+
+
+def combine(summary: dict, results: dict) -> Measure:
+    """The :class:`Measure` of a plan's ``summary`` from its task ``results`` (key -> value).
+
+    Sums run in leaf order, so the same results give the same floats whichever process
+    computed them.
+
+    Raises
+    ------
+    ExchangeError
+        When a task the summary needs failed (:class:`TaskFailed`).
+    """
+    from exchange.errors import ExchangeError
+
+    def get(k):
+        v = results[k]
+        if isinstance(v, TaskFailed):
+            raise ExchangeError(f"OCCT could not measure the shape: {v}")
+        return v
+
+    vol = ar = 0.0
+    valid = True
+    for kv, ka, kc in summary["leaves"]:
+        vol += get(kv)
+        ar += get(ka)
+        ok = get(kc)
+        valid = valid and ok
+    box = get(summary["box"])
+    return Measure(**summary["counts"], volume_mm3=float(vol), area_mm2=float(ar),
+                   bbox_mm=None if box is None else list(box), valid=bool(valid), surface_types=summary["types"])
+
+
+def _measure(shape, memo: dict | None) -> Measure:
+    """:func:`measure` without the translation of OCCT failures."""
+    p = plan(shape, shareable=memo is not None)
+    results = {} if memo is None else memo
+    for k in p.tasks:
+        if k not in results:
+            results[k] = run_task(p, k)
+    return combine(p.summary, results)

@@ -70,7 +70,7 @@ def test_memo_reuses_only_identical_parts(monkeypatch):
     memo: dict = {}
     first = measure(_compound([_box(), _moved(_box(), 5.0)]), memo=memo)
     assert math.isclose(first.volume_mm3, 12.0, rel_tol=1e-12)
-    assert sorted(k[0] for k in memo) == ["box", "part"]  # one distinct part, one box
+    assert sorted(k[0] for k in memo) == ["area", "box", "valid", "volume"]  # one distinct part, one box
     other = _compound([_box(), _moved(_box(1.0 + 1e-9, 2.0, 3.0), 9.0)])
     got, fresh = measure(other, memo=memo), measure(other)
     assert got == fresh
@@ -135,17 +135,27 @@ def _reaped(pid):
     return False
 
 
+@pytest.fixture
+def fresh_worker():
+    """A helper forked after the test's monkeypatching (and none left behind)."""
+    from exchange.crosscheck import stop_worker
+
+    stop_worker()
+    yield
+    stop_worker()
+
+
 @pytest.mark.parametrize("how, message", [
     ("segfault", "cadquery import crashed (SIGSEGV)"),
     ("raise", "cadquery import failed: RuntimeError: boom"),
     ("exit", "cadquery import process ended without a result (exit 7)"),
 ])
-def test_forked_child_failure_is_reported_and_reaped(monkeypatch, how, message):
+def test_forked_child_failure_is_reported_and_reaped(monkeypatch, fresh_worker, how, message):
     from exchange import crosscheck as X
 
-    real = X._import_and_measure
+    real = X._import_and_plan
 
-    def side(lib, path, fmt, memo=None):
+    def side(lib, path, fmt, shareable):
         if lib == "cadquery":
             if how == "segfault":
                 faulthandler.disable()  # pytest's handler would print the child's stack
@@ -153,29 +163,136 @@ def test_forked_child_failure_is_reported_and_reaped(monkeypatch, how, message):
             if how == "exit":
                 os._exit(7)
             raise RuntimeError("boom")
-        return real(lib, path, fmt, memo)
+        return real(lib, path, fmt, shareable)
 
-    monkeypatch.setattr(X, "_import_and_measure", side)
+    monkeypatch.setattr(X, "_import_and_plan", side)
     pids = _record_forks(monkeypatch)
     cc = X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
-    assert len(pids) == 1 and _reaped(pids[0])
+    assert len(pids) == 1
+    assert _reaped(pids[0]) is (how != "raise")  # a helper that reported an error serves on
+    X.stop_worker()
+    assert _reaped(pids[0])
     imp = cc.disagreements[0]
     assert imp["field"] == "import" and imp["build123d"] == "ok"
     assert imp["cadquery"].endswith(message)
     assert not cc.agree and cc.results["build123d"].solids == 2
 
 
-def test_forked_check_stops_its_child_on_interrupt(monkeypatch):
+def test_forked_check_stops_its_child_on_interrupt(monkeypatch, fresh_worker):
     from exchange import crosscheck as X
 
-    def side(lib, path, fmt, memo=None):
+    def side(lib, path, fmt, shareable):
         raise KeyboardInterrupt
 
     pids = _record_forks(monkeypatch)
-    monkeypatch.setattr(X, "_import_and_measure", side)
+    monkeypatch.setattr(X, "_import_and_plan", side)
     with pytest.raises(KeyboardInterrupt):
         X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
     assert len(pids) == 1 and _reaped(pids[0])
+
+
+def test_one_helper_serves_many_checks_and_a_crashed_one_is_replaced(monkeypatch, fresh_worker):
+    from exchange import crosscheck as X
+
+    pids = _record_forks(monkeypatch)
+    path = CORPUS / "cq__red_cube_blue_cylinder.step"
+    first = [X.crosscheck(path, parallel=True) for _ in range(3)]
+    assert len(pids) == 1 and not _reaped(pids[0])
+    os.kill(pids[0], signal.SIGKILL)  # dies between checks
+    again = X.crosscheck(path, parallel=True)
+    assert len(pids) == 2 and _reaped(pids[0]) and not _reaped(pids[1])
+    assert all(cc.agree for cc in first) and again.agree and again.results == first[0].results
+
+
+def test_a_forked_process_does_not_talk_to_its_parents_helper(fresh_worker):
+    """A child forked by a checking process starts its own helper; the parent's keeps serving the parent."""
+    from exchange import _worker
+    from exchange import crosscheck as X
+
+    path = CORPUS / "cq__red_cube_blue_cylinder.step"
+    assert X.crosscheck(path, parallel=True).agree
+    parent_helper = _worker._workers[X.WORKER].pid
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            os.close(r)
+            ok = not _worker.running(X.WORKER) and X.crosscheck(path, parallel=True).agree
+            mine = _worker._workers[X.WORKER].pid
+            X.stop_worker()
+            os.write(w, f"{int(ok)} {mine}".encode())
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    with os.fdopen(r) as fh:
+        ok, child_helper = fh.read().split()
+    assert os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) == 0
+    assert ok == "1" and int(child_helper) != parent_helper and _reaped(int(child_helper))
+    assert X.crosscheck(path, parallel=True).agree and _worker._workers[X.WORKER].pid == parent_helper
+
+
+def _claim_all(job, w):
+    taken = []
+    w.reply("ready")
+    w.receive()
+    while (i := w.claim()) is not None:
+        taken.append(i)
+        time_sleep(0.0005)
+    w.reply(taken)
+
+
+def time_sleep(s):
+    import time
+
+    time.sleep(s)
+
+
+def test_task_queue_gives_each_task_to_exactly_one_process():
+    from exchange import _worker
+
+    w = _worker.Worker(_claim_all)
+    try:
+        for n in (0, 1, 500, _worker.MAX_QUEUED):
+            w.reply("job")
+            assert w.receive() == "ready"
+            w.queue(n)
+            w.reply("go")
+            mine = []
+            while (i := w.claim()) is not None:
+                mine.append(i)
+                time_sleep(0.0005)
+            theirs = w.receive()
+            assert sorted(mine + theirs) == list(range(n))
+            if n >= 500:
+                assert mine and theirs  # both took a share
+    finally:
+        w.stop(kill=True)
+
+
+@pytest.mark.parametrize("name", ["pyocc__as1_pe_203.stp", "openamr__MMP.05.00.00.000_Support_assembly.STEP",
+                                  "pyocc__surf114.igs", "occt__screw.step"])
+def test_forked_shared_serial_and_unshared_checks_give_identical_figures(name, fresh_worker):
+    from exchange.crosscheck import crosscheck
+
+    path = CORPUS / name
+    runs = [crosscheck(path, parallel=True), crosscheck(path, parallel=True, memo=False),
+            crosscheck(path, parallel=False), crosscheck(path, parallel=False, memo=False)]
+    assert all(r.results == runs[0].results and r.agree for r in runs)
+
+
+def test_forked_check_still_sees_a_solid_brought_in_twice(monkeypatch, fresh_worker):
+    """Shared tasks cover only what both imports hold: cadquery's extra copy is still counted."""
+    from exchange import crosscheck as X
+    from exchange.read import _compound
+
+    real = X.import_cadquery
+    monkeypatch.setattr(X, "import_cadquery", lambda path, fmt: _compound([real(path, fmt)] * 2))
+    cc = X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
+    fields = {d["field"]: d for d in cc.disagreements}
+    assert set(fields) == {"volume_mm3", "area_mm2"}
+    assert math.isclose(fields["volume_mm3"]["cadquery"], 2 * fields["volume_mm3"]["build123d"], rel_tol=1e-12)
 
 
 def _bowtie():
@@ -229,7 +346,7 @@ def test_parallel_brepcheck_gives_the_serial_verdict(name, make, want):
     assert is_valid(shape, parallel=True) is want
 
 
-def test_fork_after_a_parallel_brepcheck_does_not_hang(monkeypatch):
+def test_fork_after_a_parallel_brepcheck_does_not_hang(monkeypatch, fresh_worker):
     """OCCT's pool threads stay in the parent: the forked child must check serially."""
     from exchange import crosscheck as X
     from exchange import measure as M
@@ -248,8 +365,6 @@ def test_fork_after_a_parallel_brepcheck_does_not_hang(monkeypatch):
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
-        for pid in pids:
-            if not _reaped(pid):
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-    assert cc.agree and len(pids) == 1 and _reaped(pids[0])
+    assert cc.agree and len(pids) == 1
+    X.stop_worker()
+    assert _reaped(pids[0])
