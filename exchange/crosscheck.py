@@ -199,12 +199,17 @@ def _parallel_pays(path: str) -> bool:
     """
     from exchange import _worker
 
+    if not _core_to_spare():
+        return False
+    return _worker.running(WORKER) or os.path.getsize(path) >= PARALLEL_MIN_BYTES
+
+
+def _core_to_spare() -> bool:
+    """``os.fork`` exists, more than one CPU, one idle, and ``CHIPLOAD_CHECK_SERIAL`` unset."""
     if not hasattr(os, "fork") or os.environ.get("CHIPLOAD_CHECK_SERIAL"):
         return False
     cpus = os.cpu_count() or 1
-    if cpus < 2 or _others_running() > cpus - 2:
-        return False
-    return _worker.running(WORKER) or os.path.getsize(path) >= PARALLEL_MIN_BYTES
+    return cpus > 1 and _others_running() <= cpus - 2
 
 
 def _import_and_measure(lib: str, path: str, fmt: str, memo: dict | None = None) -> Measure:
