@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 from dataclasses import dataclass, field
 
 from cam import tolerances
@@ -250,6 +251,7 @@ def _finish(lib: str, path: str, p, results: dict, summary: dict | None = None) 
 
 #: the helper process that runs the cadquery side (see :mod:`exchange._worker`)
 WORKER = "crosscheck-cadquery"
+_HELPER_LOCK = threading.Lock()
 
 #: the order shared tasks are queued in: the usually costly ones first, so that the two
 #: processes end close together
@@ -420,8 +422,12 @@ def crosscheck(path: str | os.PathLike, *, rel: float = tolerances.CROSSCHECK_RE
         units = "MM"
     if parallel is None:
         parallel = _parallel_pays(path)
-    if parallel:
-        outcome = _forked(path, fmt, memo)
+    # One helper serves one check at a time: a check in another thread meanwhile runs serially.
+    if parallel and _HELPER_LOCK.acquire(blocking=False):
+        try:
+            outcome = _forked(path, fmt, memo)
+        finally:
+            _HELPER_LOCK.release()
     else:
         shared = {} if memo else None
         outcome = {lib: _attempt(lambda lib=lib: _import_and_measure(lib, path, fmt, shared)) for lib in LIBRARIES}

@@ -368,3 +368,16 @@ def test_fork_after_a_parallel_brepcheck_does_not_hang(monkeypatch, fresh_worker
     assert cc.agree and len(pids) == 1
     X.stop_worker()
     assert _reaped(pids[0])
+
+
+def test_checks_from_two_threads_at_once_both_get_the_right_answer(fresh_worker):
+    """The helper serves one check at a time; a check in another thread meanwhile runs here."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from exchange.crosscheck import crosscheck
+
+    names = ["cq__red_cube_blue_cylinder.step", "pyocc__as1_pe_203.stp"] * 3
+    want = {n: crosscheck(CORPUS / n, parallel=False).results for n in set(names)}
+    with ThreadPoolExecutor(2) as pool:
+        got = list(pool.map(lambda n: crosscheck(CORPUS / n, parallel=True), names))
+    assert all(cc.agree and cc.results == want[n] for n, cc in zip(names, got))
