@@ -265,7 +265,7 @@ def _child_setup() -> None:
     from exchange._occt import occt_session
 
     with occt_session():
-        import cadquery  # noqa: F401 - normally already imported by the parent
+        import cadquery  # noqa: F401 - once per helper; the caller itself need never import it
 
 
 def _serve(job, w) -> None:
