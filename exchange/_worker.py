@@ -135,10 +135,6 @@ class Worker:
             while data:
                 data = data[os.write(self._tasks_w, data):]
 
-    def drain(self) -> None:
-        while self.claim() is not None:
-            pass
-
     def _reap(self) -> str:
         """Wait for the ended helper; how it ended, in words."""
         self.alive = False
