@@ -49,10 +49,15 @@ def _cpu() -> float:
     return total
 
 
-def _time(fn, repeat, *, cpu=False):
-    """Median wall time of ``fn()`` (with ``cpu``: and the median CPU time of both processes)."""
+def _time(fn, repeat, *, cpu=False, setup=None):
+    """Median wall time of ``fn()`` (with ``cpu``: and the median CPU time of both processes).
+
+    ``setup()`` runs before each call, outside the timer.
+    """
     ts, cs = [], []
     for _ in range(repeat):
+        if setup is not None:
+            setup()
         c = _cpu() if cpu else 0.0
         t = time.perf_counter()
         fn()
@@ -92,10 +97,6 @@ def main(argv=None) -> int:
     modes = {"serial": dict(parallel=False), "fork": dict(parallel=True), "cold": dict(parallel=True, cold=True),
              "nomemo": dict(parallel=False, memo=False)}
 
-    def check(p, cold=False, **kw):
-        if cold:
-            stop_worker()
-        return crosscheck(p, **kw)
 
     extra = "".join(f" {m:>6s}" for m in modes) if args.modes else ""
     print(f"load average {os.getloadavg()[0]:.2f} at start")
@@ -117,7 +118,11 @@ def main(argv=None) -> int:
         cpu_ratios.append(c_chk / c_imp)
         cols = ""
         if args.modes:
-            cols = "".join(f" {_time(lambda: check(p, **kw), args.repeat) / t_imp:6.2f}" for kw in modes.values())
+            for mode in modes.values():
+                kw = {k: v for k, v in mode.items() if k != "cold"}
+                # cold: the previous helper is stopped (and its exit waited for) outside the timer
+                t = _time(lambda: crosscheck(p, **kw), args.repeat, setup=stop_worker if mode.get("cold") else None)
+                cols += f" {t / t_imp:6.2f}"
         print(f"{p.name[:55]:55s} {t_imp:9.3f} {t_chk:9.3f} {t_chk / t_imp:6.2f} {path:>6s} {c_chk / c_imp:5.2f}{cols}",
               flush=True)
     if ratios:

@@ -13,7 +13,8 @@ Channels (all pipes, created before the fork):
   so the two processes share out a job's tasks as each becomes free, with no lock.
 
 The helper ignores SIGINT (the caller decides what an interrupt stops), leaves with
-``os._exit`` and ends when the caller closes ``jobs`` (at exit, or on :func:`stop`). A
+``os._exit`` and ends when the caller closes ``jobs`` (at exit, without waiting for it, or on
+:func:`stop`, which reaps it). A
 process forked from the caller forgets the helper (``os.register_at_fork``), so it never
 talks to a helper that is not its own.
 """
@@ -223,5 +224,15 @@ def _forget_in_child() -> None:
     _workers.clear()
 
 
-atexit.register(stop)
+def _at_exit() -> None:
+    # Close the pipes and do not wait: each helper sees the end of its jobs and leaves by
+    # itself, and the exiting process does not pay for the teardown of a second large one.
+    for w in _workers.values():
+        if w.owner == os.getpid():
+            w._close()
+            w.alive = False
+    _workers.clear()
+
+
+atexit.register(_at_exit)
 os.register_at_fork(after_in_child=_forget_in_child)

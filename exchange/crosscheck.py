@@ -161,10 +161,10 @@ def compare(a: Measure, b: Measure, *, rel: float = tolerances.CROSSCHECK_REL,
     return out
 
 
-#: below this file size a fork (with its copy-on-write faults) costs more than the second core gives
-#: (quiet 2-CPU machine, ``bench/exchange.py --modes``: forked is faster from ~80 kB up, slower on
-#: the 18-64 kB files)
-PARALLEL_MIN_BYTES = 80_000
+#: below this file size a process's first fork (with its copy-on-write faults) costs about what the
+#: second core gives (quiet 2-CPU machine, ``bench/exchange.py --modes``, column ``cold``: faster
+#: than serial on every file from 60 kB up, mixed on the 18-37 kB files)
+PARALLEL_MIN_BYTES = 40_000
 
 
 def _others_running() -> float:
@@ -239,10 +239,13 @@ def _finish(lib: str, path: str, p, results: dict, summary: dict | None = None) 
     from exchange.errors import ExchangeError
     from exchange.measure import combine, run_task
 
+    from exchange._occt import quiet_stdout
+
     if p is not None:
-        for k in p.tasks:
-            if k not in results:
-                results[k] = run_task(p, k)
+        with quiet_stdout():
+            for k in p.tasks:
+                if k not in results:
+                    results[k] = run_task(p, k)
     try:
         return combine(p.summary if summary is None else summary, results)
     except ExchangeError as e:
@@ -275,6 +278,7 @@ def _serve(job, w) -> None:
     <- ``("go", own_keys, shared_keys)``; then own tasks, then queued shared tasks until the
     queue is empty; -> ``("results", {key: value})``.
     """
+    from exchange._occt import quiet_stdout
     from exchange.measure import run_task
 
     _, path, fmt, shareable = job
@@ -289,9 +293,10 @@ def _serve(job, w) -> None:
         return
     w.reply(("plan", p.summary, p.keys))
     _, own, shared = w.receive()
-    results = {k: run_task(p, k) for k in own}
-    while (i := w.claim()) is not None:
-        results[shared[i]] = run_task(p, shared[i])
+    with quiet_stdout():
+        results = {k: run_task(p, k) for k in own}
+        while (i := w.claim()) is not None:
+            results[shared[i]] = run_task(p, shared[i])
     w.reply(("results", results))
 
 
@@ -311,6 +316,7 @@ def _forked(path: str, fmt: str, memo: bool) -> dict:
     failed cadquery import, and the tasks it took are done here for build123d's measure.
     """
     from exchange import _worker
+    from exchange._occt import quiet_stdout
     from exchange.measure import run_task
 
     job = ("job", path, fmt, memo)
@@ -343,11 +349,12 @@ def _forked(path: str, fmt: str, memo: bool) -> dict:
             queued = set(shared)
             w.queue(len(shared))
             w.reply(("go", [k for k in c_keys if k not in b_tasks], shared))
-            for k in b_tasks:
-                if k not in queued:
-                    results[k] = run_task(b_plan, k)
-            while (i := w.claim()) is not None:
-                results[shared[i]] = run_task(b_plan, shared[i])
+            with quiet_stdout():
+                for k in b_tasks:
+                    if k not in queued:
+                        results[k] = run_task(b_plan, k)
+                while (i := w.claim()) is not None:
+                    results[shared[i]] = run_task(b_plan, shared[i])
             try:
                 results.update(w.receive()[1])
             except _worker.Gone as e:

@@ -630,12 +630,12 @@ def plan(shape, *, shareable: bool = True, tag=None) -> Plan:
 
 
 def run_task(plan_: Plan, key):
-    """The result of one task of ``plan_``: a figure, or :class:`TaskFailed` when OCCT refused it."""
-    from exchange._occt import quiet_stdout
+    """The result of one task of ``plan_``: a figure, or :class:`TaskFailed` when OCCT refused it.
 
+    Run it inside :func:`exchange._occt.quiet_stdout` (once around a loop of tasks).
+    """
     try:
-        with quiet_stdout():
-            value = plan_.tasks[key]()
+        value = plan_.tasks[key]()
     except Exception as e:  # noqa: BLE001 - OCCT raises Standard_Failure subclasses
         return TaskFailed(' '.join(str(e).split()) or type(e).__name__)
     return tuple(value) if isinstance(value, list) else value
@@ -674,9 +674,12 @@ def combine(summary: dict, results: dict) -> Measure:
 
 def _measure(shape, memo: dict | None) -> Measure:
     """:func:`measure` without the translation of OCCT failures."""
+    from exchange._occt import quiet_stdout
+
     p = plan(shape, shareable=memo is not None)
     results = {} if memo is None else memo
-    for k in p.tasks:
-        if k not in results:
-            results[k] = run_task(p, k)
+    with quiet_stdout():
+        for k in p.tasks:
+            if k not in results:
+                results[k] = run_task(p, k)
     return combine(p.summary, results)
