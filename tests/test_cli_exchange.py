@@ -201,3 +201,55 @@ def test_check_json_stays_one_object_forked_or_serial(capfd, monkeypatch, forked
     code, rep, cap = _json(capfd, ["check", str(CORPUS / "pyocc__surf114.igs"), "--json"])
     assert code == 0, cap.err
     assert set(rep) == KEYS and rep["agree"] is True and rep["faces"] == 4
+
+
+def test_check_many_files_json_lines_and_one_helper(capfd, monkeypatch, tmp_path):
+    """Several files: one JSON object per line, in order; the helper is forked once for all of them."""
+    import os
+
+    from exchange import crosscheck as X
+
+    X.stop_worker()
+    monkeypatch.setattr(X, "_core_to_spare", lambda: True)
+    forks = []
+    real_fork = os.fork
+
+    def fork():
+        pid = real_fork()
+        if pid:
+            forks.append(pid)
+        return pid
+
+    monkeypatch.setattr(X.os, "fork", fork)
+    names = ["openamr__MMP.03.00.00.004_Drive_shaft.STEP", "pyocc__as1_pe_203.stp", "pyocc__sample.igs"]
+    try:
+        code = main(["check", "--json", *(str(CORPUS / n) for n in names)])
+    finally:
+        X.stop_worker()
+    cap = capfd.readouterr()
+    lines = cap.out.splitlines()
+    assert code == 0, cap.err
+    assert len(lines) == 3 and len(forks) == 1
+    reps = [json.loads(ln) for ln in lines]
+    assert [r["file"] for r in reps] == [str(CORPUS / n) for n in names]
+    assert all(set(r) == KEYS and r["agree"] and r["valid"] for r in reps)
+
+
+def test_check_many_files_reports_each_bad_one_and_goes_on(capfd, tmp_path):
+    bad = tmp_path / "noise.step"
+    bad.write_bytes(bytes(range(256)) * 4)
+    missing = tmp_path / "missing.step"
+    good = EXAMPLES / "prismatic.step"
+    code = main(["check", str(bad), str(good), str(missing)])
+    cap = capfd.readouterr()
+    assert code == 1
+    errors = cap.err.strip().splitlines()
+    assert len(errors) == 2 and "Traceback" not in cap.err
+    assert errors[0].startswith(f"chipload: error: {bad}: ") and errors[1].startswith(f"chipload: error: {missing}: ")
+    assert "result: build123d and cadquery agree" in cap.out
+    assert cap.out.rstrip().endswith("checked 3 files: 1 agree and valid, 0 disagree or invalid, 2 unreadable")
+    assert not list(tmp_path.glob("*.tmp*"))
+
+
+def test_check_needs_a_file(capfd):
+    assert main(["check"]) == 2
