@@ -156,13 +156,28 @@ def _write_3mf(shape, tmp: Path, unit: str, tolerance: float | None) -> None:
         z.writestr("3D/3dmodel.model", "".join(parts))
 
 
+def _3mf_transform(text: str | None) -> np.ndarray:
+    """A 3MF ``transform`` attribute as a (4, 3) matrix: ``[x y z 1] @ M`` places a point."""
+    if not text:
+        return np.vstack([np.eye(3), np.zeros(3)])
+    vals = [float(v) for v in text.split()]
+    if len(vals) != 12:
+        raise ValueError(f"a transform has 12 numbers, not {len(vals)}")
+    return np.array(vals).reshape(4, 3)
+
+
 def read_3mf_triangles(path: str | os.PathLike) -> np.ndarray:
-    """The triangles (M, 3, 3) in mm of every mesh object in a 3MF file (build transforms ignored).
+    """The triangles (M, 3, 3) in mm of what a 3MF file's build places.
+
+    Each build item's object is placed by the item's ``transform``; a component object's
+    parts by their own transforms as well, composed. A file without a ``build`` element (not
+    valid 3MF) gives every mesh where it stands. Objects in other model parts of the package
+    (the production extension's ``p:path``) are not followed.
 
     Raises
     ------
     ReadFailed
-        Not a zip, no model part, or no triangles.
+        Not a zip, no model part, a broken reference or transform, or no triangles.
     """
     import xml.etree.ElementTree as ET
 
@@ -178,18 +193,55 @@ def read_3mf_triangles(path: str | os.PathLike) -> np.ndarray:
     except (zipfile.BadZipFile, ET.ParseError) as e:
         raise ReadFailed(f"not a readable 3MF file ({e})", path=str(path)) from e
     s = scale.get(root.get("unit", "millimeter"), 1.0)
-    out = []
-    for mesh in root.iter():
-        if not mesh.tag.endswith("}mesh"):
+
+    def local(tag: str) -> str:
+        return tag.rsplit("}", 1)[-1]
+
+    meshes, components = {}, {}
+    for obj in root.iter():
+        if local(obj.tag) != "object":
             continue
-        v = np.array([[float(e.get(k)) for k in "xyz"] for e in mesh.iter() if e.tag.endswith("}vertex")])
-        t = np.array([[int(e.get(k)) for k in ("v1", "v2", "v3")] for e in mesh.iter()
-                      if e.tag.endswith("}triangle")], dtype=np.int64)
-        if len(v) and len(t):
-            out.append(v[t] * s)
+        oid = obj.get("id")
+        for child in obj:
+            if local(child.tag) == "mesh":
+                v = np.array([[float(e.get(k)) for k in "xyz"] for e in child.iter() if local(e.tag) == "vertex"])
+                t = np.array([[int(e.get(k)) for k in ("v1", "v2", "v3")] for e in child.iter()
+                              if local(e.tag) == "triangle"], dtype=np.int64)
+                meshes[oid] = v[t] if len(v) and len(t) else np.empty((0, 3, 3))
+            elif local(child.tag) == "components":
+                components[oid] = [(c.get("objectid"), c.get("transform")) for c in child
+                                   if local(c.tag) == "component"]
+    build = next((e for e in root if local(e.tag) == "build"), None)
+
+    def place(oid: str, m: np.ndarray, depth: int = 0) -> list:
+        if depth > 64:
+            raise ValueError("components nest too deep (a cycle?)")
+        if oid in meshes:
+            tri = meshes[oid]
+            return [tri @ m[:3] + m[3]]
+        if oid not in components:
+            raise ValueError(f"no object with id {oid}")
+        out = []
+        for cid, ct in components[oid]:
+            c = _3mf_transform(ct)
+            # the component's placement first, then its parent's
+            out += place(cid, np.vstack([c[:3] @ m[:3], c[3] @ m[:3] + m[3]]), depth + 1)
+        return out
+
+    try:
+        if build is None:
+            out = list(meshes.values())
+        else:
+            out = []
+            for item in build:
+                if local(item.tag) == "item":
+                    out += place(item.get("objectid"), _3mf_transform(item.get("transform")))
+    except (ValueError, IndexError) as e:
+        raise ReadFailed(f"not a readable 3MF file ({e})", path=str(path)) from e
+    out = [t for t in out if len(t)]
     if not out:
         raise ReadFailed("3MF file holds no triangles", path=str(path))
-    return np.concatenate(out)
+    return np.concatenate(out) * s
 
 
 def write_shape(shape, path: str | os.PathLike, *, unit: str = "MM", tolerance: float | None = None) -> Path:

@@ -390,3 +390,58 @@ def test_others_running_does_not_count_the_caller(monkeypatch):
     monkeypatch.setattr(builtins, "open", fake("garbage"))
     monkeypatch.setattr(X.os, "getloadavg", lambda: (2.5, 0.0, 0.0))
     assert X._others_running() == 2.5
+
+
+def _3mf(tmp_path, model: str):
+    import zipfile
+
+    p = tmp_path / "placed.3mf"
+    with zipfile.ZipFile(p, "w") as z:
+        z.writestr("3D/3dmodel.model", model)
+    return p
+
+
+def test_3mf_reader_places_build_items_and_components(tmp_path):
+    """A mesh used twice through a component object, the whole moved by the build item: 3MF row-vector transforms."""
+    import numpy as np
+
+    from exchange.write import read_3mf_triangles
+
+    tet = np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3]], float)
+    faces = [(0, 2, 1), (0, 1, 3), (1, 2, 3), (0, 3, 2)]
+    verts = "".join(f'<vertex x="{x}" y="{y}" z="{z}"/>' for x, y, z in tet)
+    tris = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in faces)
+    rot = "0 1 0 -1 0 0 0 0 1 10 0 0"  # 90 degrees about z, then 10 mm along x
+    model = ('<?xml version="1.0"?><model unit="centimeter" '
+             'xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02"><resources>'
+             f'<object id="1" type="model"><mesh><vertices>{verts}</vertices><triangles>{tris}</triangles></mesh></object>'
+             '<object id="2" type="model"><components><component objectid="1"/>'
+             f'<component objectid="1" transform="{rot}"/></components></object>'
+             '<object id="3" type="model"><mesh><vertices>'
+             '<vertex x="0" y="0" z="0"/><vertex x="1" y="0" z="0"/><vertex x="0" y="1" z="0"/>'
+             '</vertices><triangles><triangle v1="0" v2="1" v3="2"/></triangles></mesh></object>'
+             '</resources><build><item objectid="2" transform="1 0 0 0 1 0 0 0 1 0 0 5"/></build></model>')
+    got = read_3mf_triangles(_3mf(tmp_path, model))
+    first = tet[np.array(faces)]
+    r = np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]], float)
+    second = first @ r + [10, 0, 0]
+    want = (np.concatenate([first, second]) + [0, 0, 5]) * 10.0  # cm -> mm; object 3 is not built
+    assert got.shape == (8, 3, 3)
+    assert np.allclose(got, want, atol=1e-12)
+    assert np.allclose(second[1, 1], [10, 1, 0])  # the vertex (1, 0, 0) turned onto +y, then moved
+
+
+@pytest.mark.parametrize("body, why", [
+    ('<build><item objectid="9"/></build>', "no object with id 9"),
+    ('<build><item objectid="1" transform="1 0 0"/></build>', "a transform has 12 numbers"),
+])
+def test_3mf_reader_refuses_broken_references(tmp_path, body, why):
+    from exchange.errors import ReadFailed
+    from exchange.write import read_3mf_triangles
+
+    model = ('<?xml version="1.0"?><model xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">'
+             '<resources><object id="1"><mesh><vertices><vertex x="0" y="0" z="0"/><vertex x="1" y="0" z="0"/>'
+             '<vertex x="0" y="1" z="0"/></vertices><triangles><triangle v1="0" v2="1" v3="2"/></triangles>'
+             f'</mesh></object></resources>{body}</model>')
+    with pytest.raises(ReadFailed, match=why):
+        read_3mf_triangles(_3mf(tmp_path, model))
