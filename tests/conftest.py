@@ -23,3 +23,18 @@ def corpus() -> Path:
     if not CORPUS.is_dir():
         pytest.fail(f"shared corpus not found at {CORPUS} (set CHIPLOAD_CORPUS)")
     return CORPUS
+
+
+def record_forks(monkeypatch) -> list:
+    """The pids of the processes forked from now on (``os.fork`` wrapped for the test)."""
+    pids = []
+    real_fork = os.fork
+
+    def fork():
+        pid = real_fork()
+        if pid:
+            pids.append(pid)
+        return pid
+
+    monkeypatch.setattr(os, "fork", fork)
+    return pids

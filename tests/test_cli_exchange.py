@@ -7,7 +7,7 @@ import math
 import pytest
 from click.testing import CliRunner
 
-from conftest import CORPUS, EXAMPLES
+from conftest import CORPUS, EXAMPLES, record_forks
 
 from cli.main import cli, main
 
@@ -205,22 +205,11 @@ def test_check_json_stays_one_object_forked_or_serial(capfd, monkeypatch, forked
 
 def test_check_many_files_json_lines_and_one_helper(capfd, monkeypatch, tmp_path):
     """Several files: one JSON object per line, in order; the helper is forked once for all of them."""
-    import os
-
     from exchange import crosscheck as X
 
     X.stop_worker()
     monkeypatch.setattr(X, "_core_to_spare", lambda: True)
-    forks = []
-    real_fork = os.fork
-
-    def fork():
-        pid = real_fork()
-        if pid:
-            forks.append(pid)
-        return pid
-
-    monkeypatch.setattr(X.os, "fork", fork)
+    forks = record_forks(monkeypatch)
     names = ["openamr__MMP.03.00.00.004_Drive_shaft.STEP", "pyocc__as1_pe_203.stp", "pyocc__sample.igs"]
     try:
         code = main(["check", "--json", *(str(CORPUS / n) for n in names)])

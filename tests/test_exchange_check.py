@@ -14,7 +14,7 @@ import signal
 
 import pytest
 
-from conftest import CORPUS
+from conftest import CORPUS, record_forks
 
 
 def _box(dx=1.0, dy=2.0, dz=3.0):
@@ -111,21 +111,6 @@ def test_memo_does_not_hide_a_moved_import(monkeypatch):
     assert [d["field"] for d in cc.disagreements] == ["bbox_mm"]
 
 
-def _record_forks(monkeypatch):
-    from exchange import crosscheck as X
-
-    pids = []
-    real_fork = os.fork
-
-    def fork():
-        pid = real_fork()
-        if pid:
-            pids.append(pid)
-        return pid
-
-    monkeypatch.setattr(X.os, "fork", fork)
-    return pids
-
 
 def _reaped(pid):
     try:
@@ -166,7 +151,7 @@ def test_forked_child_failure_is_reported_and_reaped(monkeypatch, fresh_worker, 
         return real(lib, path, fmt, shareable)
 
     monkeypatch.setattr(X, "_import_and_plan", side)
-    pids = _record_forks(monkeypatch)
+    pids = record_forks(monkeypatch)
     cc = X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
     assert len(pids) == 1
     assert _reaped(pids[0]) is (how != "raise")  # a helper that reported an error serves on
@@ -184,7 +169,7 @@ def test_forked_check_stops_its_child_on_interrupt(monkeypatch, fresh_worker):
     def side(lib, path, fmt, shareable):
         raise KeyboardInterrupt
 
-    pids = _record_forks(monkeypatch)
+    pids = record_forks(monkeypatch)
     monkeypatch.setattr(X, "_import_and_plan", side)
     with pytest.raises(KeyboardInterrupt):
         X.crosscheck(CORPUS / "cq__red_cube_blue_cylinder.step", parallel=True)
@@ -194,7 +179,7 @@ def test_forked_check_stops_its_child_on_interrupt(monkeypatch, fresh_worker):
 def test_one_helper_serves_many_checks_and_a_crashed_one_is_replaced(monkeypatch, fresh_worker):
     from exchange import crosscheck as X
 
-    pids = _record_forks(monkeypatch)
+    pids = record_forks(monkeypatch)
     path = CORPUS / "cq__red_cube_blue_cylinder.step"
     first = [X.crosscheck(path, parallel=True) for _ in range(3)]
     assert len(pids) == 1 and not _reaped(pids[0])
@@ -353,7 +338,7 @@ def test_fork_after_a_parallel_brepcheck_does_not_hang(monkeypatch, fresh_worker
 
     monkeypatch.setattr(M, "PARALLEL_CHECK_FACES", 1)  # every part would go to the pool
     assert M.is_valid(_many([]), parallel=True)  # the pool now exists, with its threads
-    pids = _record_forks(monkeypatch)
+    pids = record_forks(monkeypatch)
 
     def give_up(signum, frame):
         raise TimeoutError("forked check hung")
