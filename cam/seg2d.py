@@ -235,6 +235,21 @@ def _grid_params(bb: np.ndarray, min_cell: float):
     return gx0, gy0, h, nx, ny
 
 
+@njit(cache=True, inline="always")
+def _closer(px, py, i, best, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb):
+    """``min(best, distance from (px, py) to segment i)``, rejecting far candidates cheaply."""
+    # box distance first: most candidates are rejected without trigonometry
+    bx = max(bb[i, 0] - px, 0.0, px - bb[i, 2])
+    by = max(bb[i, 1] - py, 0.0, py - bb[i, 3])
+    if bx * bx + by * by >= best * best:
+        return best
+    # an arc is no closer than its circle: skip the angle test when that is too far
+    if arc[i] and abs(math.hypot(px - cx[i], py - cy[i]) - r[i]) >= best:
+        return best
+    d = _point_seg_dist(px, py, x0[i], y0[i], x1[i], y1[i], arc[i], cx[i], cy[i], r[i], a0[i], sw[i])
+    return d if d < best else best
+
+
 @njit(cache=True)
 def _min_dist_grid(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb,
                    counts, items, gx0, gy0, h, nx, ny, hint):
@@ -263,19 +278,7 @@ def _min_dist_grid(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb,
             for iy in range(iy0, iy1 + 1):
                 c = ix * ny + iy
                 for k in range(counts[c], counts[c + 1]):
-                    i = items[k]
-                    # box distance first: most candidates are rejected without trigonometry
-                    bx = max(bb[i, 0] - px, 0.0, px - bb[i, 2])
-                    by = max(bb[i, 1] - py, 0.0, py - bb[i, 3])
-                    if bx * bx + by * by >= best * best:
-                        continue
-                    # an arc is no closer than its circle: skip the angle test when that is too far
-                    if arc[i] and abs(math.hypot(px - cx[i], py - cy[i]) - r[i]) >= best:
-                        continue
-                    d = _point_seg_dist(px, py, x0[i], y0[i], x1[i], y1[i], arc[i], cx[i], cy[i],
-                                        r[i], a0[i], sw[i])
-                    if d < best:
-                        best = d
+                    best = _closer(px, py, items[k], best, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb)
         out[q] = best if best < reach else np.inf
     return out
 
@@ -379,16 +382,7 @@ def _min_dist_chunks(qx, qy, reach, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb, 
                     if bx * bx + by * by >= best * best:
                         continue
                     for i in range(ch * size, min(ch * size + size, n)):
-                        bx = max(bb[i, 0] - px, 0.0, px - bb[i, 2])
-                        by = max(bb[i, 1] - py, 0.0, py - bb[i, 3])
-                        if bx * bx + by * by >= best * best:
-                            continue
-                        if arc[i] and abs(math.hypot(px - cx[i], py - cy[i]) - r[i]) >= best:
-                            continue
-                        d = _point_seg_dist(px, py, x0[i], y0[i], x1[i], y1[i], arc[i], cx[i], cy[i],
-                                            r[i], a0[i], sw[i])
-                        if d < best:
-                            best = d
+                        best = _closer(px, py, i, best, x0, y0, x1, y1, arc, cx, cy, r, a0, sw, bb)
         out[q] = best if best < reach else np.inf
     return out
 
